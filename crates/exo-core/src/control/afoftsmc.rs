@@ -1,0 +1,265 @@
+//! The paper's adaptive fractional-order fast terminal SMC, eqs. (15)–(21).
+//!
+//! Surface (15): `s(k) = c1 ∘ e1(k) + e2(k) + c2 ∘ D^λ[|e1(k)|^β sgn e1(k)]`, with the
+//! Grünwald–Letnikov operator of finite memory `L` (eq. 13).
+//!
+//! Reaching law (19): `s(k+1) = P Q s(k) − T P Φ |s(k)|^α sgn s(k)` with
+//! `P_i = 1 − exp(−(s_i/ε)^{2m})`, `Q_i = 1 − σ_i T`, `Φ_i = δ |s_i|`.
+//!
+//! With the paper's ε = 500 and m = 2, `P_i ≈ (s_i/500)^4` is practically zero for the
+//! sliding variables that occur, so the law is nearly dead-beat (`s(k+1) ≈ 0`) and σ, δ
+//! and α hardly act (NOTES item 9). That is what the printed parameters do; exoctl
+//! implements them as printed. `(s/ε)^{2m}` is taken as `|s/ε|^{2m}` so that a real `m`
+//! is allowed.
+
+use nalgebra::Vector2;
+
+use super::{ControlOutput, Controller, positive2, reaching_rate2, scale, torque_for};
+use crate::discrete::DiscreteModel;
+use crate::error::{Error, check};
+use crate::fractional::{GlOperator, MAX_MEMORY};
+use crate::leg::{LegParams, State};
+use crate::math::{exp_m1, powf, sgn, spow};
+
+/// At which step the equivalent control evaluates the fractional term (NOTES item 10).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum FractionalAt {
+    /// `D^λ` at k+1, from the predicted `e1(k+1) = q_d(k+1) − q_k − T q̇_k`, which does not
+    /// depend on the torque. On the nominal model the closed loop then obeys reaching
+    /// law (19) exactly, which is what the paper's stability proof (eq. 22) assumes.
+    /// The prediction is replaced by the measured error at the next step.
+    #[default]
+    Next,
+    /// `D^λ` at k, as eqs. (17)–(18) are printed; the closed loop then obeys (19) plus
+    /// `c2 (D^λ(k+1) − D^λ(k))`.
+    Current,
+}
+
+/// AFOFTSMC parameters. Defaults are the paper's Section 3.4 values where it gives them.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct AfoftsmcParams {
+    /// Linear slopes `c_1i` (paper: `[15, 10]`).
+    pub c1: [f64; 2],
+    /// Fractional gains `c_2i` (paper: `[100, 100]`).
+    pub c2: [f64; 2],
+    /// Fractional order λ (paper: −1.7, an integral of order 1.7).
+    pub lambda: f64,
+    /// Terminal exponent β = q_β/p_β in (0, 1) (paper: 3/5).
+    pub beta: f64,
+    /// Adaptation width ε of `P` (paper: 500).
+    pub eps: f64,
+    /// Adaptation exponent m of `P` (paper: 2).
+    pub m: f64,
+    /// Gain δ of `Φ = δ|s|` (paper: 160).
+    pub delta: f64,
+    /// Reaching rates σ_i of `Q = 1 − σT` (paper: `[0.6, 0.6]`).
+    pub sigma: [f64; 2],
+    /// Reaching exponent α in (0, 1) (paper: 0.5).
+    pub alpha: f64,
+    /// GL memory length `L` in samples. **Not given in the paper** (NOTES item 6). The
+    /// default 3000 is the whole 3 s experiment at T = 1 ms: the finite-memory sum (13)
+    /// then equals the full definition (11) with `a = 0`, the "global memory" the paper
+    /// argues for. `scripts/sweep_memory.py` shows the effect of shorter memories.
+    pub memory: usize,
+    /// Step of the fractional term in the equivalent control.
+    pub fractional_at: FractionalAt,
+}
+
+impl Default for AfoftsmcParams {
+    fn default() -> Self {
+        Self {
+            c1: [15.0, 10.0],
+            c2: [100.0, 100.0],
+            lambda: -1.7,
+            beta: 3.0 / 5.0,
+            eps: 500.0,
+            m: 2.0,
+            delta: 160.0,
+            sigma: [0.6, 0.6],
+            alpha: 0.5,
+            memory: 100,
+            fractional_at: FractionalAt::Next,
+        }
+    }
+}
+
+impl AfoftsmcParams {
+    /// β from the paper's odd-integer ratio `q_β / p_β`.
+    ///
+    /// # Errors
+    /// [`Error::InvalidParam`] unless both are odd and `0 < q < p`.
+    pub fn beta_from_odd_ratio(q: u32, p: u32) -> Result<f64, Error> {
+        if q % 2 == 1 && p % 2 == 1 && q < p {
+            Ok(f64::from(q) / f64::from(p))
+        } else {
+            Err(Error::InvalidParam {
+                name: "beta",
+                value: f64::from(q) / f64::from(p),
+                expected: "q/p with q, p odd positive integers and q < p",
+            })
+        }
+    }
+
+    /// # Errors
+    /// [`Error::InvalidParam`] or [`Error::InvalidLength`] naming the offending field.
+    pub fn validate(&self, dt: f64) -> Result<(), Error> {
+        positive2("c1", self.c1)?;
+        positive2("c2", self.c2)?;
+        check::finite("lambda", self.lambda)?;
+        check::open_unit("beta", self.beta)?;
+        check::positive("eps", self.eps)?;
+        check::positive("m", self.m)?;
+        check::positive("delta", self.delta)?;
+        reaching_rate2("sigma", self.sigma, dt)?;
+        check::open_unit("alpha", self.alpha)?;
+        if self.memory == 0 || self.memory > MAX_MEMORY {
+            return Err(Error::InvalidLength {
+                name: "memory",
+                len: self.memory,
+                expected: "1 ..= 10^7 samples",
+            });
+        }
+        Ok(())
+    }
+}
+
+/// The AFOFTSMC controller. Its fractional memory is allocated in [`Afoftsmc::new`].
+#[derive(Debug, Clone)]
+pub struct Afoftsmc {
+    p: AfoftsmcParams,
+    model: DiscreteModel,
+    gl: GlOperator<2>,
+    /// True when the newest GL sample is a prediction awaiting its measured value.
+    predicted: bool,
+}
+
+impl Afoftsmc {
+    /// # Errors
+    /// Parameter, leg or `dt` validation errors.
+    pub fn new(p: AfoftsmcParams, nominal: LegParams, dt: f64) -> Result<Self, Error> {
+        let model = DiscreteModel::new(nominal, dt)?;
+        p.validate(dt)?;
+        let gl = GlOperator::new(p.lambda, p.memory, dt)?;
+        Ok(Self {
+            p,
+            model,
+            gl,
+            predicted: false,
+        })
+    }
+
+    /// The parameters.
+    pub fn params(&self) -> &AfoftsmcParams {
+        &self.p
+    }
+
+    /// The GL operator (read-only), e.g. to inspect its weights.
+    pub fn fractional(&self) -> &GlOperator<2> {
+        &self.gl
+    }
+
+    fn terminal(&self, e: &Vector2<f64>) -> [f64; 2] {
+        [spow(e[0], self.p.beta), spow(e[1], self.p.beta)]
+    }
+
+    /// The reaching law (19): the desired `s(k+1)` given `s(k)`.
+    pub fn reaching_law(&self, s: &Vector2<f64>) -> Vector2<f64> {
+        let t = self.model.dt();
+        Vector2::from_fn(|i, _| {
+            let si = s[i];
+            let p = -exp_m1(-powf((si / self.p.eps).abs(), 2.0 * self.p.m));
+            let q = 1.0 - self.p.sigma[i] * t;
+            let phi = self.p.delta * si.abs();
+            p * q * si - t * p * phi * powf(si.abs(), self.p.alpha) * sgn(si)
+        })
+    }
+}
+
+impl Controller for Afoftsmc {
+    fn step(&mut self, x: &State, x_ref: &State, x_ref_next: &State) -> ControlOutput {
+        let e1 = x_ref.q - x.q;
+        let phi = self.terminal(&e1);
+        let d_now = if self.predicted {
+            self.gl.replace_latest(phi)
+        } else {
+            self.gl.push(phi)
+        };
+        let s =
+            scale(&self.p.c1, &e1) + (x_ref.qd - x.qd) + scale(&self.p.c2, &Vector2::from(d_now));
+        let desired = self.reaching_law(&s);
+        let a = self.model.affine(x);
+        let d_used = match self.p.fractional_at {
+            FractionalAt::Current => d_now,
+            FractionalAt::Next => {
+                self.predicted = true;
+                self.gl.push(self.terminal(&(x_ref_next.q - a.f.q)))
+            }
+        };
+        let target = desired - scale(&self.p.c2, &Vector2::from(d_used));
+        ControlOutput {
+            tau: torque_for(&a, &self.p.c1, x_ref_next, &target),
+            s,
+        }
+    }
+
+    fn reset(&mut self) {
+        self.gl.reset();
+        self.predicted = false;
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn beta_odd_ratio() {
+        assert_eq!(AfoftsmcParams::beta_from_odd_ratio(3, 5).unwrap(), 0.6);
+        assert!(AfoftsmcParams::beta_from_odd_ratio(2, 5).is_err());
+        assert!(AfoftsmcParams::beta_from_odd_ratio(5, 3).is_err());
+    }
+
+    #[test]
+    fn paper_adaptation_is_nearly_dead_beat() {
+        // NOTES item 9: with ε = 500, m = 2 the desired s(k+1) is ~ (s/500)^4 s.
+        let c = Afoftsmc::new(AfoftsmcParams::default(), LegParams::paper_subject(), 1e-3).unwrap();
+        let s = Vector2::new(1.0, -5.0);
+        let d = c.reaching_law(&s);
+        assert!(d[0].abs() < 1e-10 && d[1].abs() < 1e-7);
+        assert!(d[1] < 0.0);
+    }
+
+    #[test]
+    fn rejects_bad_parameters() {
+        let leg = LegParams::paper_subject();
+        let bad = [
+            AfoftsmcParams {
+                alpha: 1.0,
+                ..Default::default()
+            },
+            AfoftsmcParams {
+                beta: 0.0,
+                ..Default::default()
+            },
+            AfoftsmcParams {
+                memory: 0,
+                ..Default::default()
+            },
+            AfoftsmcParams {
+                sigma: [0.6, 2000.0],
+                ..Default::default()
+            },
+            AfoftsmcParams {
+                eps: -1.0,
+                ..Default::default()
+            },
+            AfoftsmcParams {
+                lambda: f64::NAN,
+                ..Default::default()
+            },
+        ];
+        for p in bad {
+            assert!(Afoftsmc::new(p, leg, 1e-3).is_err(), "{p:?}");
+        }
+    }
+}

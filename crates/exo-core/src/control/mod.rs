@@ -1,0 +1,156 @@
+//! Discrete sliding-mode controllers: one trait, three laws.
+//!
+//! Each law picks a desired sliding variable `s(k+1)` (its reaching law) and solves the
+//! nominal discrete model `x(k+1) = f(k) + b(k) u(k)` for the torque that produces it.
+//! With `C = [diag(c) I]` the product `C b` is the lower block of `b`, `T M⁻¹(q_{k+1})`.
+//!
+//! Errors are `e = x_d − x` as in eq. (15).
+
+mod afoftsmc;
+mod csmc;
+mod ftsmc;
+
+pub use afoftsmc::{Afoftsmc, AfoftsmcParams, FractionalAt};
+pub use csmc::{Csmc, CsmcParams};
+pub use ftsmc::{Ftsmc, FtsmcLaw, FtsmcParams};
+
+use nalgebra::Vector2;
+
+use crate::discrete::Affine;
+use crate::error::{Error, check};
+use crate::leg::{LegParams, State, solve2};
+
+/// One control update's result: the torque and the sliding variable it came from.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct ControlOutput {
+    /// Joint torques `[τ_hip, τ_knee]`, N·m.
+    pub tau: Vector2<f64>,
+    /// Sliding variable `s(k)` at the measured state.
+    pub s: Vector2<f64>,
+}
+
+/// A discrete-time gait-tracking controller.
+pub trait Controller {
+    /// One control update at step k from the measured state `x(k)`, the reference
+    /// `x_d(k)` and the reference one step ahead `x_d(k+1)`.
+    ///
+    /// Must not allocate, block or panic; a numerical fault shows as non-finite output.
+    fn step(&mut self, x: &State, x_ref: &State, x_ref_next: &State) -> ControlOutput;
+
+    /// Forgets all internal history (fractional memory, predictions).
+    fn reset(&mut self);
+}
+
+/// The torque that makes the nominal model's linear surface `C e(k+1)` equal `target`.
+///
+/// `C e(k+1) = c ∘ (q_d(k+1) − f_q) + (q̇_d(k+1) − f_q̇) − b u`, hence
+/// `u = (C b)⁻¹ [C (x_d(k+1) − f) − target]`.
+#[inline]
+pub(crate) fn torque_for(
+    a: &Affine,
+    c: &[f64; 2],
+    x_ref_next: &State,
+    target: &Vector2<f64>,
+) -> Vector2<f64> {
+    let e_q = x_ref_next.q - a.f.q;
+    let free = Vector2::new(c[0] * e_q[0], c[1] * e_q[1]) + (x_ref_next.qd - a.f.qd);
+    solve2(&a.b_lower, &(free - target))
+}
+
+/// `c ∘ v`.
+#[inline]
+pub(crate) fn scale(c: &[f64; 2], v: &Vector2<f64>) -> Vector2<f64> {
+    Vector2::new(c[0] * v[0], c[1] * v[1])
+}
+
+/// Validation shared by the parameter structs.
+pub(crate) fn positive2(name: &'static str, v: [f64; 2]) -> Result<(), Error> {
+    check::positive(name, v[0])?;
+    check::positive(name, v[1])?;
+    Ok(())
+}
+
+pub(crate) fn non_negative2(name: &'static str, v: [f64; 2]) -> Result<(), Error> {
+    check::non_negative(name, v[0])?;
+    check::non_negative(name, v[1])?;
+    Ok(())
+}
+
+/// A rate `r` of a reaching factor `1 − r T`, which must lie in (0, 1).
+pub(crate) fn reaching_rate2(name: &'static str, v: [f64; 2], dt: f64) -> Result<(), Error> {
+    for r in v {
+        let factor = 1.0 - r * dt;
+        if !(r.is_finite() && factor > 0.0 && factor < 1.0) {
+            return Err(Error::InvalidParam {
+                name,
+                value: r,
+                expected: "0 < 1 - rate*dt < 1, i.e. 0 < rate < 1/dt",
+            });
+        }
+    }
+    Ok(())
+}
+
+/// The parameters of any of the three controllers.
+#[derive(Debug, Clone, PartialEq)]
+pub enum ControllerConfig {
+    /// Conventional SMC, eqs. (49)–(50).
+    Csmc(CsmcParams),
+    /// Fast terminal SMC, eqs. (51)–(52).
+    Ftsmc(FtsmcParams),
+    /// The paper's adaptive fractional-order fast terminal SMC, eqs. (15)–(21).
+    Afoftsmc(AfoftsmcParams),
+}
+
+impl ControllerConfig {
+    /// Short lowercase name: `csmc`, `ftsmc` or `afoftsmc`.
+    pub fn name(&self) -> &'static str {
+        match self {
+            Self::Csmc(_) => "csmc",
+            Self::Ftsmc(_) => "ftsmc",
+            Self::Afoftsmc(_) => "afoftsmc",
+        }
+    }
+
+    /// Builds the controller around the nominal leg model with sampling period `dt`.
+    ///
+    /// # Errors
+    /// Any parameter or leg validation error.
+    pub fn build(&self, nominal: LegParams, dt: f64) -> Result<AnyController, Error> {
+        Ok(match self {
+            Self::Csmc(p) => AnyController::Csmc(Csmc::new(*p, nominal, dt)?),
+            Self::Ftsmc(p) => AnyController::Ftsmc(Ftsmc::new(*p, nominal, dt)?),
+            Self::Afoftsmc(p) => AnyController::Afoftsmc(Afoftsmc::new(*p, nominal, dt)?),
+        })
+    }
+}
+
+/// Any of the three controllers, statically dispatched.
+#[derive(Debug, Clone)]
+pub enum AnyController {
+    /// See [`Csmc`].
+    Csmc(Csmc),
+    /// See [`Ftsmc`].
+    Ftsmc(Ftsmc),
+    /// See [`Afoftsmc`].
+    Afoftsmc(Afoftsmc),
+}
+
+impl Controller for AnyController {
+    #[inline]
+    fn step(&mut self, x: &State, x_ref: &State, x_ref_next: &State) -> ControlOutput {
+        match self {
+            Self::Csmc(c) => c.step(x, x_ref, x_ref_next),
+            Self::Ftsmc(c) => c.step(x, x_ref, x_ref_next),
+            Self::Afoftsmc(c) => c.step(x, x_ref, x_ref_next),
+        }
+    }
+
+    fn reset(&mut self) {
+        match self {
+            Self::Csmc(c) => c.reset(),
+            Self::Ftsmc(c) => c.reset(),
+            Self::Afoftsmc(c) => c.reset(),
+        }
+    }
+}

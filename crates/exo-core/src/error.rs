@@ -1,0 +1,134 @@
+//! The crate's one error type.
+
+use core::fmt;
+
+/// Everything that can go wrong when building or running an exoctl system.
+///
+/// Construction validates every number; the per-step functions cannot fail (they are
+/// real-time code), so a numerical fault surfaces in the runner as [`Error::Diverged`].
+#[derive(Debug, Clone, PartialEq)]
+#[non_exhaustive]
+pub enum Error {
+    /// A scalar parameter is outside its allowed range (or not finite).
+    InvalidParam {
+        /// Parameter name as it appears in the API and in scenario files.
+        name: &'static str,
+        /// The rejected value.
+        value: f64,
+        /// The allowed range, in words.
+        expected: &'static str,
+    },
+    /// A buffer or series has the wrong length.
+    InvalidLength {
+        /// What was measured.
+        name: &'static str,
+        /// Its length.
+        len: usize,
+        /// The length required, in words.
+        expected: &'static str,
+    },
+    /// The run produced a non-finite state, torque or sliding variable.
+    Diverged {
+        /// Index of the first step whose output is not finite.
+        step: usize,
+        /// Time of that step in seconds.
+        t: f64,
+    },
+}
+
+impl fmt::Display for Error {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            Error::InvalidParam {
+                name,
+                value,
+                expected,
+            } => write!(
+                f,
+                "invalid parameter `{name}` = {value}: expected {expected}"
+            ),
+            Error::InvalidLength {
+                name,
+                len,
+                expected,
+            } => write!(f, "invalid length of `{name}`: {len}, expected {expected}"),
+            Error::Diverged { step, t } => write!(
+                f,
+                "simulation diverged at step {step} (t = {t} s): state, torque or sliding variable not finite"
+            ),
+        }
+    }
+}
+
+impl core::error::Error for Error {}
+
+/// Checks shared by every constructor, so messages are uniform.
+pub(crate) mod check {
+    use super::Error;
+
+    pub fn finite(name: &'static str, v: f64) -> Result<f64, Error> {
+        if v.is_finite() {
+            Ok(v)
+        } else {
+            Err(Error::InvalidParam {
+                name,
+                value: v,
+                expected: "a finite number",
+            })
+        }
+    }
+
+    pub fn positive(name: &'static str, v: f64) -> Result<f64, Error> {
+        if v.is_finite() && v > 0.0 {
+            Ok(v)
+        } else {
+            Err(Error::InvalidParam {
+                name,
+                value: v,
+                expected: "a finite number > 0",
+            })
+        }
+    }
+
+    pub fn non_negative(name: &'static str, v: f64) -> Result<f64, Error> {
+        if v.is_finite() && v >= 0.0 {
+            Ok(v)
+        } else {
+            Err(Error::InvalidParam {
+                name,
+                value: v,
+                expected: "a finite number >= 0",
+            })
+        }
+    }
+
+    pub fn open_unit(name: &'static str, v: f64) -> Result<f64, Error> {
+        if v.is_finite() && v > 0.0 && v < 1.0 {
+            Ok(v)
+        } else {
+            Err(Error::InvalidParam {
+                name,
+                value: v,
+                expected: "a number in the open interval (0, 1)",
+            })
+        }
+    }
+
+    pub fn in_range(
+        name: &'static str,
+        v: f64,
+        lo: f64,
+        hi: f64,
+        expected: &'static str,
+    ) -> Result<f64, Error> {
+        if v.is_finite() && v >= lo && v <= hi {
+            Ok(v)
+        } else {
+            Err(Error::InvalidParam {
+                name,
+                value: v,
+                expected,
+            })
+        }
+    }
+}

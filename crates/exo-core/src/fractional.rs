@@ -1,0 +1,224 @@
+//! The Grünwald–Letnikov fractional operator with finite memory, eqs. (11)–(14).
+//!
+//! ```text
+//! D^λ f(k) = h^(−λ) Σ_{j=0}^{L} w_j f(k − j),   w_0 = 1,   w_j = w_{j−1} (1 − (λ + 1)/j)
+//! ```
+//! `w_j = (−1)^j binom(λ, j)`. For `λ > 0` this is a differentiator (λ = 1 is the backward
+//! difference), for `λ < 0` an integrator (λ = −1 is the rectangle sum). History before
+//! the first sample is zero (the paper's `a = 0`).
+//!
+//! The memory is `L + 1` samples (the current one and `L` past ones); the paper does not
+//! give `L` (NOTES item 6). For `λ < −1` the weights grow like `j^(−λ−1)/Γ(−λ)`, so in a
+//! finite window the oldest sample weighs most; `L` matters.
+//!
+//! Layout: the window is stored twice in a buffer of `2(L + 1)` rows, newest first, so
+//! that the `L + 1` most recent samples are always one contiguous slice and the value
+//! is a plain dot product with the weights — no modulo in the inner loop. One operator
+//! carries `C` channels (one per joint), evaluated in the same pass.
+
+use alloc::boxed::Box;
+use alloc::vec;
+
+use crate::error::{Error, check};
+use crate::math::powf;
+
+/// Largest memory accepted, in samples: 10⁷ (80 MB per channel pair); larger is a
+/// configuration mistake, not a study.
+pub const MAX_MEMORY: usize = 10_000_000;
+
+/// GL weights `w_j`, `j = 0..=memory`, for order `lambda`.
+///
+/// # Errors
+/// [`Error::InvalidParam`] if `lambda` is not finite, [`Error::InvalidLength`] if
+/// `memory > MAX_MEMORY`.
+pub fn gl_weights(lambda: f64, memory: usize) -> Result<Box<[f64]>, Error> {
+    check::finite("lambda", lambda)?;
+    if memory > MAX_MEMORY {
+        return Err(Error::InvalidLength {
+            name: "memory",
+            len: memory,
+            expected: "at most 10^7 samples",
+        });
+    }
+    let mut w = vec![0.0; memory + 1].into_boxed_slice();
+    w[0] = 1.0;
+    for j in 1..=memory {
+        w[j] = w[j - 1] * (1.0 - (lambda + 1.0) / j as f64);
+    }
+    Ok(w)
+}
+
+/// A `C`-channel GL operator with memory `L`, allocation-free after construction.
+#[derive(Debug, Clone)]
+pub struct GlOperator<const C: usize> {
+    lambda: f64,
+    /// `h^(−λ)`.
+    scale: f64,
+    weights: Box<[f64]>,
+    /// `2(L + 1)` rows; rows `head..head + L + 1` are the window, newest first.
+    buf: Box<[[f64; C]]>,
+    head: usize,
+    value: [f64; C],
+}
+
+impl<const C: usize> GlOperator<C> {
+    /// An operator of order `lambda`, memory `memory` (`L`) and step `h`, with zero history.
+    ///
+    /// # Errors
+    /// [`Error::InvalidParam`] for a non-finite `lambda` or non-positive `h`;
+    /// [`Error::InvalidLength`] for `memory` outside `1..=MAX_MEMORY`.
+    pub fn new(lambda: f64, memory: usize, h: f64) -> Result<Self, Error> {
+        check::positive("h", h)?;
+        if memory == 0 {
+            return Err(Error::InvalidLength {
+                name: "memory",
+                len: 0,
+                expected: "at least 1 sample",
+            });
+        }
+        let weights = gl_weights(lambda, memory)?;
+        let n = memory + 1;
+        Ok(Self {
+            lambda,
+            scale: powf(h, -lambda),
+            weights,
+            buf: vec![[0.0; C]; 2 * n].into_boxed_slice(),
+            head: 0,
+            value: [0.0; C],
+        })
+    }
+
+    /// The order λ.
+    pub fn order(&self) -> f64 {
+        self.lambda
+    }
+
+    /// The memory length `L` (the window holds `L + 1` samples).
+    pub fn memory(&self) -> usize {
+        self.weights.len() - 1
+    }
+
+    /// The weights `w_0..=w_L` (without the factor `h^(−λ)`).
+    pub fn weights(&self) -> &[f64] {
+        &self.weights
+    }
+
+    /// `h^(−λ)`.
+    pub fn scale(&self) -> f64 {
+        self.scale
+    }
+
+    /// The operator's value after the latest `push`.
+    pub fn value(&self) -> [f64; C] {
+        self.value
+    }
+
+    /// Clears the history to zero.
+    pub fn reset(&mut self) {
+        self.buf.iter_mut().for_each(|r| *r = [0.0; C]);
+        self.head = 0;
+        self.value = [0.0; C];
+    }
+
+    /// Appends sample `x` (time step k) and returns `D^λ f(k)`. O(L), no allocation.
+    pub fn push(&mut self, x: [f64; C]) -> [f64; C] {
+        let n = self.weights.len();
+        self.head = if self.head == 0 { n - 1 } else { self.head - 1 };
+        self.buf[self.head] = x;
+        self.buf[self.head + n] = x;
+        self.value = self.dot();
+        self.value
+    }
+
+    /// Replaces the newest sample by `x` and returns the corrected value.
+    ///
+    /// The newest sample has weight `w_0 = 1`, so this is O(1). AFOFTSMC uses it to push
+    /// a predicted error one step ahead and correct it with the measured one.
+    pub fn replace_latest(&mut self, x: [f64; C]) -> [f64; C] {
+        let n = self.weights.len();
+        let old = self.buf[self.head];
+        self.buf[self.head] = x;
+        self.buf[self.head + n] = x;
+        for c in 0..C {
+            self.value[c] += self.scale * (x[c] - old[c]);
+        }
+        self.value
+    }
+
+    fn dot(&self) -> [f64; C] {
+        let n = self.weights.len();
+        let window = &self.buf[self.head..self.head + n];
+        let mut acc = [0.0; C];
+        for (w, row) in self.weights.iter().zip(window) {
+            for c in 0..C {
+                acc[c] += w * row[c];
+            }
+        }
+        for a in &mut acc {
+            *a *= self.scale;
+        }
+        acc
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn order_one_is_backward_difference() {
+        let h = 0.01;
+        let mut d = GlOperator::<1>::new(1.0, 5, h).unwrap();
+        let f = |k: usize| (k as f64 * h).sin();
+        let mut prev = 0.0;
+        for k in 0..50 {
+            let v = d.push([f(k)])[0];
+            assert!((v - (f(k) - prev) / h).abs() < 1e-12);
+            prev = f(k);
+        }
+    }
+
+    #[test]
+    fn order_minus_one_is_rectangle_sum() {
+        let h = 0.1;
+        let l = 7;
+        let mut d = GlOperator::<2>::new(-1.0, l, h).unwrap();
+        let xs: alloc::vec::Vec<f64> = (0..40).map(|k| 1.0 + 0.3 * k as f64).collect();
+        for k in 0..xs.len() {
+            let v = d.push([xs[k], -xs[k]]);
+            let lo = k.saturating_sub(l);
+            let want: f64 = h * xs[lo..=k].iter().sum::<f64>();
+            assert!((v[0] - want).abs() < 1e-12 && (v[1] + want).abs() < 1e-12);
+        }
+    }
+
+    #[test]
+    fn replace_latest_equals_fresh_push() {
+        let mut a = GlOperator::<1>::new(-1.7, 20, 1e-3).unwrap();
+        let mut b = a.clone();
+        for k in 0..60 {
+            a.push([k as f64 * 0.1]);
+            let va = a.replace_latest([k as f64 * 0.2])[0];
+            let vb = b.push([k as f64 * 0.2])[0];
+            assert!((va - vb).abs() <= 1e-12 * vb.abs().max(1.0));
+        }
+    }
+
+    #[test]
+    fn rejects_bad_configuration() {
+        assert!(GlOperator::<1>::new(0.5, 0, 1e-3).is_err());
+        assert!(GlOperator::<1>::new(f64::NAN, 3, 1e-3).is_err());
+        assert!(GlOperator::<1>::new(0.5, 3, 0.0).is_err());
+        assert!(GlOperator::<1>::new(0.5, MAX_MEMORY + 1, 1e-3).is_err());
+    }
+
+    #[test]
+    fn reset_clears_history() {
+        let mut a = GlOperator::<1>::new(-0.5, 4, 1e-2).unwrap();
+        let first = a.push([1.0])[0];
+        a.push([2.0]);
+        a.reset();
+        assert_eq!(a.value(), [0.0]);
+        assert_eq!(a.push([1.0])[0], first);
+    }
+}

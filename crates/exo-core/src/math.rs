@@ -1,0 +1,129 @@
+//! Scalar helpers shared by the model and the controllers.
+//!
+//! With the `std` feature the transcendental functions are the platform's; without it
+//! they come from `libm`, so the same controller code builds for firmware targets.
+
+// Thin one-line wrappers, documented by the module; they exist only to pick a backend.
+#[cfg(feature = "std")]
+#[allow(missing_docs)]
+mod backend {
+    #[inline]
+    pub fn sin(x: f64) -> f64 {
+        x.sin()
+    }
+    #[inline]
+    pub fn cos(x: f64) -> f64 {
+        x.cos()
+    }
+    #[inline]
+    pub fn exp_m1(x: f64) -> f64 {
+        x.exp_m1()
+    }
+    #[inline]
+    pub fn powf(x: f64, a: f64) -> f64 {
+        x.powf(a)
+    }
+}
+
+#[cfg(not(feature = "std"))]
+#[allow(missing_docs)]
+mod backend {
+    #[inline]
+    pub fn sin(x: f64) -> f64 {
+        libm::sin(x)
+    }
+    #[inline]
+    pub fn cos(x: f64) -> f64 {
+        libm::cos(x)
+    }
+    #[inline]
+    pub fn exp_m1(x: f64) -> f64 {
+        libm::expm1(x)
+    }
+    #[inline]
+    pub fn powf(x: f64, a: f64) -> f64 {
+        libm::pow(x, a)
+    }
+}
+
+pub use backend::{cos, exp_m1, powf, sin};
+
+/// Sign function with `sgn(0) = 0`, as the paper's formulas use it.
+///
+/// `f64::signum` returns `+1` for `+0.0`, which would inject a switching term of full
+/// size on an exact sliding surface (NOTES item 13). NaN stays NaN so that a fault is
+/// seen by the runner's finiteness check instead of being masked.
+#[inline]
+pub fn sgn(x: f64) -> f64 {
+    if x > 0.0 {
+        1.0
+    } else if x < 0.0 {
+        -1.0
+    } else {
+        // 0.0 for ±0, NaN for NaN.
+        x * 0.0
+    }
+}
+
+/// Signed power `|z|^a · sgn(z)`.
+///
+/// The paper writes `z^β` with β = q/p a ratio of odd integers, which is real for
+/// negative z; `powf` of a negative base is NaN, so the odd-root meaning is spelled out
+/// (NOTES item 8).
+#[inline]
+pub fn spow(z: f64, a: f64) -> f64 {
+    powf(z.abs(), a) * sgn(z)
+}
+
+/// `sin(x)/x`, continued by 1 at 0.
+///
+/// `sin` is correctly rounded to about one ulp even for tiny `x`, so the quotient is
+/// accurate everywhere except at the removable point itself; no threshold is needed.
+#[inline]
+pub fn sinc(x: f64) -> f64 {
+    if x == 0.0 { 1.0 } else { sin(x) / x }
+}
+
+/// Divided difference `-(cos(x + d) - cos x) / d = sin(x + d/2) · sinc(d/2)`.
+///
+/// This is the exact quotient the discrete Lagrangian needs, written without the
+/// cancellation of `cos(x + d) - cos x` and finite at `d = 0` (NOTES item 5).
+#[inline]
+pub fn neg_cos_quotient(x: f64, d: f64) -> f64 {
+    sin(x + 0.5 * d) * sinc(0.5 * d)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn sgn_of_zero_is_zero() {
+        assert_eq!(sgn(0.0), 0.0);
+        assert_eq!(sgn(-0.0), 0.0);
+        assert_eq!(sgn(2.0), 1.0);
+        assert_eq!(sgn(-1e-300), -1.0);
+        assert!(sgn(f64::NAN).is_nan());
+    }
+
+    #[test]
+    fn spow_is_odd_root_for_negative_base() {
+        // (-8)^(1/3) = -2 as a real odd root.
+        assert!((spow(-8.0, 1.0 / 3.0) + 2.0).abs() < 1e-12);
+        assert_eq!(spow(0.0, 0.6), 0.0);
+        assert!((spow(-0.25, 0.5) + 0.5).abs() < 1e-15);
+    }
+
+    #[test]
+    fn cos_quotient_matches_difference_and_limit() {
+        let x = 0.7;
+        for d in [1e-1, 1e-3, 1e-6] {
+            let direct = -(f64::cos(x + d) - f64::cos(x)) / d;
+            // The direct quotient carries a cancellation error of about eps/d.
+            assert!((neg_cos_quotient(x, d) - direct).abs() < 4.0 * f64::EPSILON / d + 1e-15);
+        }
+        assert_eq!(neg_cos_quotient(x, 0.0), x.sin());
+        // Continuity at 0: the tiny-step value is the derivative to rounding.
+        assert!((neg_cos_quotient(x, 1e-300) - x.sin()).abs() < 1e-15);
+    }
+}

@@ -1,0 +1,252 @@
+//! The closed-loop runner: controller and plant in one loop, entirely in Rust, writing
+//! into buffers the caller allocates once.
+
+use alloc::vec;
+use alloc::vec::Vec;
+
+use nalgebra::Vector2;
+
+use crate::control::{Controller, ControllerConfig};
+use crate::error::{Error, check};
+use crate::leg::{LegParams, State};
+use crate::plant::{Disturbance, Plant, PlantKind};
+
+/// Everything a run needs except the reference samples.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Scenario {
+    /// The controller's model of the leg.
+    pub nominal: LegParams,
+    /// The leg the plant simulates (differs from `nominal` for parametric uncertainty).
+    pub true_leg: LegParams,
+    /// Controller and its parameters.
+    pub controller: ControllerConfig,
+    /// Plant kind.
+    pub plant: PlantKind,
+    /// Disturbance torque.
+    pub disturbance: Disturbance,
+    /// Initial state `x(0)`.
+    pub x0: State,
+    /// Sampling period T, s.
+    pub dt: f64,
+}
+
+/// Time series of a run, one sample per control step, time on the last axis.
+///
+/// Two-channel series (`q`, `qd`, `q_ref`, `qd_ref`, `tau`, `s`, `disturbance`) are
+/// stored channel-major: joint `j` at step `k` is element `j * capacity + k`, so each
+/// is a contiguous `(2, capacity)` array. Only the first `len` steps are valid.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Trace {
+    capacity: usize,
+    len: usize,
+    /// Time `k T`, s.
+    pub t: Vec<f64>,
+    /// Joint angles, rad.
+    pub q: Vec<f64>,
+    /// Joint velocities, rad/s.
+    pub qd: Vec<f64>,
+    /// Reference angles, rad.
+    pub q_ref: Vec<f64>,
+    /// Reference velocities, rad/s.
+    pub qd_ref: Vec<f64>,
+    /// Control torque `u(k)`, N·m.
+    pub tau: Vec<f64>,
+    /// Sliding variable `s(k)`.
+    pub s: Vec<f64>,
+    /// Disturbance torque applied during step k, N·m.
+    pub disturbance: Vec<f64>,
+}
+
+impl Trace {
+    /// Buffers for `steps` control steps, allocated here once.
+    pub fn new(steps: usize) -> Self {
+        let two = vec![0.0; 2 * steps];
+        Self {
+            capacity: steps,
+            len: 0,
+            t: vec![0.0; steps],
+            q: two.clone(),
+            qd: two.clone(),
+            q_ref: two.clone(),
+            qd_ref: two.clone(),
+            tau: two.clone(),
+            s: two.clone(),
+            disturbance: two,
+        }
+    }
+
+    /// Steps the buffers hold.
+    pub fn capacity(&self) -> usize {
+        self.capacity
+    }
+
+    /// Steps recorded (all of them unless the run diverged).
+    pub fn len(&self) -> usize {
+        self.len
+    }
+
+    /// True when nothing was recorded.
+    pub fn is_empty(&self) -> bool {
+        self.len == 0
+    }
+
+    /// Keeps only the recorded steps, so that `capacity() == len()` and every series is a
+    /// dense `(2, len)` array.
+    pub fn shrink_to_len(&mut self) {
+        if self.len == self.capacity {
+            return;
+        }
+        let (n, cap) = (self.len, self.capacity);
+        for v in [
+            &mut self.q,
+            &mut self.qd,
+            &mut self.q_ref,
+            &mut self.qd_ref,
+            &mut self.tau,
+            &mut self.s,
+            &mut self.disturbance,
+        ] {
+            v.copy_within(cap..cap + n, n);
+            v.truncate(2 * n);
+        }
+        self.t.truncate(n);
+        self.capacity = n;
+    }
+
+    #[inline]
+    fn put(v: &mut [f64], cap: usize, k: usize, x: &Vector2<f64>) {
+        v[k] = x[0];
+        v[cap + k] = x[1];
+    }
+
+    #[inline]
+    #[allow(clippy::too_many_arguments)]
+    fn record(
+        &mut self,
+        k: usize,
+        t: f64,
+        x: &State,
+        r: &State,
+        tau: &Vector2<f64>,
+        s: &Vector2<f64>,
+        d: &Vector2<f64>,
+    ) {
+        let cap = self.capacity;
+        self.t[k] = t;
+        Self::put(&mut self.q, cap, k, &x.q);
+        Self::put(&mut self.qd, cap, k, &x.qd);
+        Self::put(&mut self.q_ref, cap, k, &r.q);
+        Self::put(&mut self.qd_ref, cap, k, &r.qd);
+        Self::put(&mut self.tau, cap, k, tau);
+        Self::put(&mut self.s, cap, k, s);
+        Self::put(&mut self.disturbance, cap, k, d);
+        self.len = k + 1;
+    }
+}
+
+/// Runs `reference.len() − 1` control steps of `controller` on `plant` from `x0`.
+///
+/// Step k measures `x(k)`, computes `u(k)` from `x_d(k)` and `x_d(k+1)`, and advances the
+/// plant under `u(k) + ξ(k)`. Allocation-free: `out` must hold at least that many steps.
+///
+/// # Errors
+/// [`Error::InvalidLength`] when `reference` has fewer than 2 samples or `out` is too
+/// small; [`Error::Diverged`] at the first step whose torque, sliding variable or next
+/// state is not finite — `out` then holds every step before it.
+pub fn run<C: Controller>(
+    controller: &mut C,
+    plant: &Plant,
+    reference: &[State],
+    disturbance: &Disturbance,
+    x0: State,
+    dt: f64,
+    out: &mut Trace,
+) -> Result<(), Error> {
+    let steps = reference.len().saturating_sub(1);
+    if steps == 0 {
+        return Err(Error::InvalidLength {
+            name: "reference",
+            len: reference.len(),
+            expected: "at least 2 samples (k = 0..=N)",
+        });
+    }
+    if out.capacity < steps {
+        return Err(Error::InvalidLength {
+            name: "trace",
+            len: out.capacity,
+            expected: "at least reference.len() - 1 steps",
+        });
+    }
+    out.len = 0;
+    let mut x = x0;
+    if !x.is_finite() {
+        return Err(Error::Diverged { step: 0, t: 0.0 });
+    }
+    for k in 0..steps {
+        let t = k as f64 * dt;
+        let c = controller.step(&x, &reference[k], &reference[k + 1]);
+        if !(c.tau.iter().all(|v| v.is_finite()) && c.s.iter().all(|v| v.is_finite())) {
+            return Err(Error::Diverged { step: k, t });
+        }
+        let d = disturbance.at(k, dt);
+        out.record(k, t, &x, &reference[k], &c.tau, &c.s, &d);
+        x = plant.step(&x, &(c.tau + d));
+        if !x.is_finite() {
+            return Err(Error::Diverged {
+                step: k + 1,
+                t: (k + 1) as f64 * dt,
+            });
+        }
+    }
+    Ok(())
+}
+
+/// Validates `scenario`, builds its controller and plant, and [`run`]s it.
+///
+/// # Errors
+/// Any validation error of the scenario's parts, a non-finite reference sample, or the
+/// errors of [`run`].
+pub fn simulate(scenario: &Scenario, reference: &[State], out: &mut Trace) -> Result<(), Error> {
+    check::positive("dt", scenario.dt)?;
+    scenario.disturbance.validate()?;
+    for (name, v) in [("x0", scenario.x0)] {
+        for c in v.to_array() {
+            check::finite(name, c)?;
+        }
+    }
+    for r in reference {
+        for c in r.to_array() {
+            check::finite("reference", c)?;
+        }
+    }
+    let mut controller = scenario.controller.build(scenario.nominal, scenario.dt)?;
+    let plant = Plant::new(scenario.plant, scenario.true_leg, scenario.dt)?;
+    run(
+        &mut controller,
+        &plant,
+        reference,
+        &scenario.disturbance,
+        scenario.x0,
+        scenario.dt,
+        out,
+    )
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn shrink_keeps_recorded_steps_dense() {
+        let mut tr = Trace::new(5);
+        for k in 0..3 {
+            let v = Vector2::new(k as f64, 10.0 + k as f64);
+            let st = State::new(v, v);
+            tr.record(k, k as f64, &st, &st, &v, &v, &v);
+        }
+        tr.shrink_to_len();
+        assert_eq!(tr.capacity(), 3);
+        assert_eq!(tr.q, vec![0.0, 1.0, 2.0, 10.0, 11.0, 12.0]);
+        assert_eq!(tr.t, vec![0.0, 1.0, 2.0]);
+    }
+}

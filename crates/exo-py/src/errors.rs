@@ -1,0 +1,102 @@
+//! The Python exception tree and the mapping of `exo_core::Error` onto it.
+//!
+//! `ExoError` is the root. `ConfigError` also derives from `ValueError`, so code that
+//! catches `ValueError` for bad arguments keeps working; pyo3's `create_exception!`
+//! takes a single base, so that class is built with `type()` when the module loads.
+
+use pyo3::exceptions::{PyException, PyValueError};
+use pyo3::prelude::*;
+use pyo3::sync::PyOnceLock;
+use pyo3::types::{PyDict, PyTuple, PyType};
+
+pyo3::create_exception!(
+    exoctl._core,
+    ExoError,
+    PyException,
+    "Base class of every error exoctl raises."
+);
+pyo3::create_exception!(
+    exoctl._core,
+    DivergenceError,
+    ExoError,
+    "A run produced a non-finite state or torque. Attributes: step, t, partial."
+);
+
+static CONFIG_ERROR: PyOnceLock<Py<PyType>> = PyOnceLock::new();
+
+/// The `ConfigError(ExoError, ValueError)` class, created once per interpreter.
+pub fn config_error_type(py: Python<'_>) -> PyResult<&Bound<'_, PyType>> {
+    CONFIG_ERROR
+        .get_or_try_init(py, || {
+            let namespace = PyDict::new(py);
+            namespace.set_item("__module__", "exoctl._core")?;
+            namespace.set_item(
+                "__doc__",
+                "An invalid parameter, argument or input file: the message names it, its value and the allowed range.",
+            )?;
+            let bases = PyTuple::new(
+                py,
+                [py.get_type::<ExoError>().into_any(), py.get_type::<PyValueError>().into_any()],
+            )?;
+            let ty = py
+                .get_type::<PyType>()
+                .call1(("ConfigError", bases, namespace))?
+                .cast_into::<PyType>()?;
+            Ok::<_, PyErr>(ty.unbind())
+        })
+        .map(|t| t.bind(py))
+}
+
+/// A `ConfigError` with `msg`.
+pub fn config_error(py: Python<'_>, msg: impl Into<String>) -> PyErr {
+    match config_error_type(py) {
+        Ok(ty) => PyErr::from_type(ty.clone(), msg.into()),
+        Err(e) => e,
+    }
+}
+
+/// Newtype so that `exo_core::Error` can convert into `PyErr` (orphan rule).
+#[derive(Debug)]
+pub struct PyExoError(pub exo_core::Error);
+
+impl From<exo_core::Error> for PyExoError {
+    fn from(e: exo_core::Error) -> Self {
+        Self(e)
+    }
+}
+
+impl From<PyExoError> for PyErr {
+    fn from(e: PyExoError) -> Self {
+        Python::attach(|py| match e.0 {
+            exo_core::Error::Diverged { step, t } => {
+                divergence_error(py, &e.0.to_string(), step, t, None)
+            }
+            ref other => config_error(py, other.to_string()),
+        })
+    }
+}
+
+/// A `DivergenceError` carrying the step, time and the partial results.
+pub fn divergence_error(
+    py: Python<'_>,
+    msg: &str,
+    step: usize,
+    t: f64,
+    partial: Option<Bound<'_, PyDict>>,
+) -> PyErr {
+    let err = DivergenceError::new_err(msg.to_owned());
+    let value = err.value(py);
+    let set = || -> PyResult<()> {
+        value.setattr("step", step)?;
+        value.setattr("t", t)?;
+        match partial {
+            Some(p) => value.setattr("partial", p)?,
+            None => value.setattr("partial", py.None())?,
+        }
+        Ok(())
+    };
+    match set() {
+        Ok(()) => err,
+        Err(e) => e,
+    }
+}

@@ -1,0 +1,177 @@
+//! `Leg`: the Python face of `exo_core::leg::LegParams`.
+
+use exo_core::leg::{LegParams, LinkMass};
+use nalgebra::{Matrix2, Vector2};
+use numpy::ndarray::Array2;
+use numpy::{IntoPyArray, PyArray1, PyArray2};
+use pyo3::exceptions::PyRuntimeError;
+use pyo3::prelude::*;
+use pyo3::types::PyDict;
+
+use crate::errors::PyExoError;
+
+/// Parameters of the 2-link swing leg (SI units; inertias about each segment's COM).
+#[pyclass(name = "Leg", module = "exoctl._core", frozen, eq, from_py_object)]
+#[derive(Clone, Copy, PartialEq)]
+pub struct PyLeg(pub LegParams);
+
+fn matrix_to_py<'py>(py: Python<'py>, m: &Matrix2<f64>) -> PyResult<Bound<'py, PyArray2<f64>>> {
+    // nalgebra is column-major; numpy wants rows.
+    let rows = vec![m.m11, m.m12, m.m21, m.m22];
+    Array2::from_shape_vec((2, 2), rows)
+        .map(|a| a.into_pyarray(py))
+        .map_err(|e| PyRuntimeError::new_err(format!("internal shape error: {e}")))
+}
+
+#[pymethods]
+impl PyLeg {
+    #[new]
+    #[pyo3(signature = (m1, m2, l1, l2, lc1, lc2, i1, i2, g = exo_core::leg::STANDARD_GRAVITY))]
+    #[allow(clippy::too_many_arguments)]
+    fn new(
+        m1: f64,
+        m2: f64,
+        l1: f64,
+        l2: f64,
+        lc1: f64,
+        lc2: f64,
+        i1: f64,
+        i2: f64,
+        g: f64,
+    ) -> Result<Self, PyExoError> {
+        Ok(Self(LegParams::new(m1, m2, l1, l2, lc1, lc2, i1, i2, g)?))
+    }
+
+    /// A leg from body mass (kg) and height (m) by Winter's anthropometric table.
+    #[staticmethod]
+    #[pyo3(signature = (body_mass = exo_core::leg::PAPER_BODY_MASS, height = exo_core::leg::PAPER_HEIGHT))]
+    fn winter(body_mass: f64, height: f64) -> Result<Self, PyExoError> {
+        Ok(Self(LegParams::winter(body_mass, height)?))
+    }
+
+    /// The leg with an exoskeleton link added to each segment (parallel-axis theorem).
+    #[pyo3(signature = (thigh_mass = 0.0, thigh_com = 0.0, thigh_inertia = 0.0, shank_mass = 0.0, shank_com = 0.0, shank_inertia = 0.0))]
+    fn with_exo(
+        &self,
+        thigh_mass: f64,
+        thigh_com: f64,
+        thigh_inertia: f64,
+        shank_mass: f64,
+        shank_com: f64,
+        shank_inertia: f64,
+    ) -> Result<Self, PyExoError> {
+        let thigh = LinkMass {
+            mass: thigh_mass,
+            com: thigh_com,
+            inertia: thigh_inertia,
+        };
+        let shank = LinkMass {
+            mass: shank_mass,
+            com: shank_com,
+            inertia: shank_inertia,
+        };
+        Ok(Self(self.0.with_exo(thigh, shank)?))
+    }
+
+    #[getter]
+    fn m1(&self) -> f64 {
+        self.0.m1
+    }
+    #[getter]
+    fn m2(&self) -> f64 {
+        self.0.m2
+    }
+    #[getter]
+    fn l1(&self) -> f64 {
+        self.0.l1
+    }
+    #[getter]
+    fn l2(&self) -> f64 {
+        self.0.l2
+    }
+    #[getter]
+    fn lc1(&self) -> f64 {
+        self.0.lc1
+    }
+    #[getter]
+    fn lc2(&self) -> f64 {
+        self.0.lc2
+    }
+    #[getter]
+    fn i1(&self) -> f64 {
+        self.0.i1
+    }
+    #[getter]
+    fn i2(&self) -> f64 {
+        self.0.i2
+    }
+    #[getter]
+    fn g(&self) -> f64 {
+        self.0.g
+    }
+
+    /// The parameters as a dict of floats.
+    // Python API name; `self` is a frozen pyclass reference, not a Copy value.
+    #[allow(clippy::wrong_self_convention)]
+    fn to_dict<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
+        let p = &self.0;
+        let d = PyDict::new(py);
+        for (k, v) in [
+            ("m1", p.m1),
+            ("m2", p.m2),
+            ("l1", p.l1),
+            ("l2", p.l2),
+            ("lc1", p.lc1),
+            ("lc2", p.lc2),
+            ("i1", p.i1),
+            ("i2", p.i2),
+            ("g", p.g),
+        ] {
+            d.set_item(k, v)?;
+        }
+        Ok(d)
+    }
+
+    /// Inertia matrix M(q), shape (2, 2).
+    fn mass_matrix<'py>(
+        &self,
+        py: Python<'py>,
+        q: [f64; 2],
+    ) -> PyResult<Bound<'py, PyArray2<f64>>> {
+        matrix_to_py(py, &self.0.mass_matrix(&Vector2::from(q)))
+    }
+
+    /// Coriolis matrix C(q, q̇) in Christoffel form, shape (2, 2).
+    fn coriolis<'py>(
+        &self,
+        py: Python<'py>,
+        q: [f64; 2],
+        qd: [f64; 2],
+    ) -> PyResult<Bound<'py, PyArray2<f64>>> {
+        matrix_to_py(py, &self.0.coriolis(&Vector2::from(q), &Vector2::from(qd)))
+    }
+
+    /// Gravity vector G(q), shape (2,).
+    fn gravity<'py>(&self, py: Python<'py>, q: [f64; 2]) -> Bound<'py, PyArray1<f64>> {
+        let g = self.0.gravity(&Vector2::from(q));
+        vec![g.x, g.y].into_pyarray(py)
+    }
+
+    /// Potential energy V(q), J.
+    fn potential(&self, q: [f64; 2]) -> f64 {
+        self.0.potential(&Vector2::from(q))
+    }
+
+    /// Kinetic energy ½ q̇ᵀ M(q) q̇, J.
+    fn kinetic(&self, q: [f64; 2], qd: [f64; 2]) -> f64 {
+        self.0.kinetic(&Vector2::from(q), &Vector2::from(qd))
+    }
+
+    fn __repr__(&self) -> String {
+        let p = &self.0;
+        format!(
+            "Leg(m1={}, m2={}, l1={}, l2={}, lc1={}, lc2={}, i1={}, i2={}, g={})",
+            p.m1, p.m2, p.l1, p.l2, p.lc1, p.lc2, p.i1, p.i2, p.g
+        )
+    }
+}

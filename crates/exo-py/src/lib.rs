@@ -1,0 +1,31 @@
+//! Python bindings of exo-core: the extension module `exoctl._core`.
+//!
+//! Only wrappers live here: each function validates and converts its arguments, calls
+//! the core, and converts back. No controller or model math is written in this crate.
+
+mod errors;
+mod leg;
+mod params;
+mod sim;
+
+use pyo3::prelude::*;
+
+/// exoctl's compiled core: leg model, controllers, plants and the closed-loop runner.
+#[pymodule]
+mod _core {
+    use super::*;
+
+    #[pymodule_export]
+    use crate::errors::{DivergenceError, ExoError};
+    #[pymodule_export]
+    use crate::leg::PyLeg;
+    #[pymodule_export]
+    use crate::sim::{controller_defaults, simulate};
+
+    #[pymodule_init]
+    fn init(m: &Bound<'_, PyModule>) -> PyResult<()> {
+        m.add("ConfigError", errors::config_error_type(m.py())?)?;
+        m.add("__version__", env!("CARGO_PKG_VERSION"))?;
+        Ok(())
+    }
+}

@@ -1,0 +1,154 @@
+//! `simulate` and `controller_defaults`.
+
+use exo_core::prelude::*;
+use numpy::ndarray::{Array1, Array2, ArrayView2};
+use numpy::{IntoPyArray, PyReadonlyArray1, PyReadonlyArray2};
+use pyo3::prelude::*;
+use pyo3::types::PyDict;
+
+use crate::errors::{PyExoError, config_error, divergence_error};
+use crate::leg::PyLeg;
+use crate::params::{config_from_dict, defaults_dict};
+
+/// The default parameters of controller `name` (`csmc`, `ftsmc`, `afoftsmc`).
+#[pyfunction]
+pub fn controller_defaults<'py>(py: Python<'py>, name: &str) -> PyResult<Bound<'py, PyDict>> {
+    defaults_dict(py, name)
+}
+
+fn plant_kind(py: Python<'_>, plant: &str, substeps: u32) -> PyResult<PlantKind> {
+    match plant {
+        "continuous" => Ok(PlantKind::Continuous { substeps }),
+        "discrete" => Ok(PlantKind::Discrete),
+        other => Err(config_error(
+            py,
+            format!("unknown plant `{other}`: expected \"continuous\" or \"discrete\""),
+        )),
+    }
+}
+
+fn disturbance(
+    py: Python<'_>,
+    kind: &str,
+    amplitude: f64,
+    frequency: f64,
+) -> PyResult<Disturbance> {
+    match kind {
+        "none" => Ok(Disturbance::None),
+        "paper" => Ok(Disturbance::PaperSin { amplitude }),
+        "sin_time" => Ok(Disturbance::TimeSin {
+            amplitude,
+            frequency,
+        }),
+        other => Err(config_error(
+            py,
+            format!("unknown disturbance `{other}`: expected \"none\", \"paper\" or \"sin_time\""),
+        )),
+    }
+}
+
+/// Reference samples from `(2, N+1)` angle and velocity arrays.
+fn reference_states(
+    py: Python<'_>,
+    q: ArrayView2<'_, f64>,
+    qd: ArrayView2<'_, f64>,
+) -> PyResult<Vec<State>> {
+    if q.nrows() != 2 || q.shape() != qd.shape() {
+        return Err(config_error(
+            py,
+            format!(
+                "q_ref and qd_ref must both have shape (2, N+1); got {:?} and {:?}",
+                q.shape(),
+                qd.shape()
+            ),
+        ));
+    }
+    let (q_hip, q_knee) = (q.row(0), q.row(1));
+    let (v_hip, v_knee) = (qd.row(0), qd.row(1));
+    Ok(q_hip
+        .iter()
+        .zip(q_knee.iter())
+        .zip(v_hip.iter().zip(v_knee.iter()))
+        .map(|((a, b), (c, d))| State::from_array([*a, *b, *c, *d]))
+        .collect())
+}
+
+fn trace_to_dict<'py>(py: Python<'py>, mut tr: Trace) -> PyResult<Bound<'py, PyDict>> {
+    tr.shrink_to_len();
+    let n = tr.len();
+    let d = PyDict::new(py);
+    d.set_item("t", Array1::from(tr.t).into_pyarray(py))?;
+    for (key, v) in [
+        ("q", tr.q),
+        ("qd", tr.qd),
+        ("q_ref", tr.q_ref),
+        ("qd_ref", tr.qd_ref),
+        ("tau", tr.tau),
+        ("s", tr.s),
+        ("disturbance", tr.disturbance),
+    ] {
+        let a = Array2::from_shape_vec((2, n), v)
+            .map_err(|e| config_error(py, format!("internal shape error for `{key}`: {e}")))?;
+        d.set_item(key, a.into_pyarray(py))?;
+    }
+    Ok(d)
+}
+
+/// Runs one closed-loop simulation entirely in Rust, with the GIL released.
+#[pyfunction]
+#[pyo3(signature = (*, leg, true_leg, controller, params, plant, substeps, q_ref, qd_ref, x0, dt, disturbance, amplitude, frequency))]
+#[allow(clippy::too_many_arguments)]
+pub fn simulate<'py>(
+    py: Python<'py>,
+    leg: PyLeg,
+    true_leg: PyLeg,
+    controller: &str,
+    params: Option<Bound<'py, PyDict>>,
+    plant: &str,
+    substeps: u32,
+    q_ref: PyReadonlyArray2<'py, f64>,
+    qd_ref: PyReadonlyArray2<'py, f64>,
+    x0: PyReadonlyArray1<'py, f64>,
+    dt: f64,
+    disturbance: &str,
+    amplitude: f64,
+    frequency: f64,
+) -> PyResult<Bound<'py, PyDict>> {
+    let x0 = x0.as_array();
+    let x0: [f64; 4] = match x0.as_slice().map(<[f64; 4]>::try_from) {
+        Some(Ok(a)) => a,
+        _ => {
+            return Err(config_error(
+                py,
+                format!(
+                    "x0 must be a contiguous array of 4 numbers, got shape {:?}",
+                    x0.shape()
+                ),
+            ));
+        }
+    };
+    let reference = reference_states(py, q_ref.as_array(), qd_ref.as_array())?;
+    let scenario = Scenario {
+        nominal: leg.0,
+        true_leg: true_leg.0,
+        controller: config_from_dict(py, controller, params.as_ref())?,
+        plant: plant_kind(py, plant, substeps)?,
+        disturbance: self::disturbance(py, disturbance, amplitude, frequency)?,
+        x0: State::from_array(x0),
+        dt,
+    };
+    let steps = reference.len().saturating_sub(1);
+    let (trace, outcome) = py.detach(move || {
+        let mut trace = Trace::new(steps);
+        let outcome = exo_core::sim::simulate(&scenario, &reference, &mut trace);
+        (trace, outcome)
+    });
+    match outcome {
+        Ok(()) => trace_to_dict(py, trace),
+        Err(e @ exo_core::Error::Diverged { step, t }) => {
+            let partial = trace_to_dict(py, trace)?;
+            Err(divergence_error(py, &e.to_string(), step, t, Some(partial)))
+        }
+        Err(e) => Err(PyExoError(e).into()),
+    }
+}
