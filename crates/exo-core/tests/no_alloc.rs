@@ -1,0 +1,115 @@
+//! Zero heap allocations in the per-step path: controllers, plants and the runner.
+//!
+//! Its own test binary, because it installs a counting global allocator.
+
+mod common;
+
+use std::alloc::{GlobalAlloc, Layout, System};
+use std::cell::Cell;
+
+use exo_core::prelude::*;
+use nalgebra::Vector2;
+
+struct Counting;
+
+thread_local! {
+    // Per thread, so tests running in parallel do not see each other's allocations.
+    static ALLOCATIONS: Cell<usize> = const { Cell::new(0) };
+}
+
+fn allocations() -> usize {
+    ALLOCATIONS.with(Cell::get)
+}
+
+fn count() {
+    // `try_with` because the allocator also runs while thread-locals are torn down.
+    let _ = ALLOCATIONS.try_with(|c| c.set(c.get() + 1));
+}
+
+unsafe impl GlobalAlloc for Counting {
+    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
+        count();
+        unsafe { System.alloc(layout) }
+    }
+    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
+        unsafe { System.dealloc(ptr, layout) }
+    }
+    unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
+        count();
+        unsafe { System.realloc(ptr, layout, new_size) }
+    }
+}
+
+#[global_allocator]
+static GLOBAL: Counting = Counting;
+
+const STEPS: usize = 100_000;
+
+#[test]
+fn the_counter_sees_allocations() {
+    let before = allocations();
+    let v = std::hint::black_box(vec![1u8; 16]);
+    assert!(allocations() > before);
+    drop(v);
+}
+
+#[test]
+fn controller_and_plant_steps_do_not_allocate() {
+    let leg = LegParams::paper_subject();
+    let dt = PAPER_DT;
+    let reference = common::gait_reference(1000, dt);
+    let plants = [
+        Plant::new(PlantKind::Continuous { substeps: 1 }, leg, dt).unwrap(),
+        Plant::new(PlantKind::Discrete, leg, dt).unwrap(),
+    ];
+    for cfg in common::paper_controllers() {
+        for plant in &plants {
+            let mut ctrl = cfg.build(leg, dt).unwrap();
+            let mut x = reference[0];
+            let before = allocations();
+            for k in 0..STEPS {
+                let i = k % 1000;
+                let out = ctrl.step(&x, &reference[i], &reference[i + 1]);
+                x = plant.step(&x, &(out.tau + Disturbance::PAPER.at(k, dt)));
+                if !x.is_finite() {
+                    x = reference[i + 1];
+                }
+            }
+            ctrl.reset();
+            let after = allocations();
+            assert_eq!(
+                after - before,
+                0,
+                "{} allocated {} times",
+                cfg.name(),
+                after - before
+            );
+        }
+    }
+}
+
+#[test]
+fn runner_does_not_allocate_into_preallocated_trace() {
+    let leg = LegParams::paper_subject();
+    let reference = common::gait_reference(3000, PAPER_DT);
+    let mut trace = Trace::new(3000);
+    let plant = Plant::new(PlantKind::default(), leg, PAPER_DT).unwrap();
+    let mut ctrl = ControllerConfig::Afoftsmc(AfoftsmcParams::default())
+        .build(leg, PAPER_DT)
+        .unwrap();
+    let mut x0 = reference[0];
+    x0.q += Vector2::new(0.0, -0.0529);
+    let before = allocations();
+    run(
+        &mut ctrl,
+        &plant,
+        &reference,
+        &Disturbance::PAPER,
+        x0,
+        PAPER_DT,
+        &mut trace,
+    )
+    .unwrap();
+    assert_eq!(allocations() - before, 0);
+    assert_eq!(trace.len(), 3000);
+}
