@@ -143,9 +143,8 @@ fn zero_initial_error_stays_near_zero() {
         for k in 0..steps {
             let out = ctrl.step(&x, &reference[k], &reference[k + 1]);
             x = model.step(&x, &out.tau);
-            for j in 0..2 {
-                worst[j] = worst[j].max((reference[k + 1].q[j] - x.q[j]).abs());
-            }
+            let e = reference[k + 1].q - x.q;
+            worst = [worst[0].max(e[0].abs()), worst[1].max(e[1].abs())];
         }
         for j in 0..2 {
             let bound = if c[j].is_finite() {
