@@ -26,7 +26,9 @@ fn matrix_to_py<'py>(py: Python<'py>, m: &Matrix2<f64>) -> PyResult<Bound<'py, P
 #[pymethods]
 impl PyLeg {
     #[new]
-    #[pyo3(signature = (m1, m2, l1, l2, lc1, lc2, i1, i2, g = exo_core::leg::STANDARD_GRAVITY))]
+    // Literal defaults so that the text signature shows them; a unit test pins them to
+    // the core's constants.
+    #[pyo3(signature = (m1, m2, l1, l2, lc1, lc2, i1, i2, g = 9.81))]
     #[allow(clippy::too_many_arguments)]
     fn new(
         m1: f64,
@@ -44,7 +46,7 @@ impl PyLeg {
 
     /// A leg from body mass (kg) and height (m) by Winter's anthropometric table.
     #[staticmethod]
-    #[pyo3(signature = (body_mass = exo_core::leg::PAPER_BODY_MASS, height = exo_core::leg::PAPER_HEIGHT))]
+    #[pyo3(signature = (body_mass = 72.6, height = 1.814))]
     fn winter(body_mass: f64, height: f64) -> Result<Self, PyExoError> {
         Ok(Self(LegParams::winter(body_mass, height)?))
     }
@@ -173,5 +175,15 @@ impl PyLeg {
             "Leg(m1={}, m2={}, l1={}, l2={}, lc1={}, lc2={}, i1={}, i2={}, g={})",
             p.m1, p.m2, p.l1, p.l2, p.lc1, p.lc2, p.i1, p.i2, p.g
         )
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    #[test]
+    fn signature_defaults_match_core_constants() {
+        assert_eq!(exo_core::leg::STANDARD_GRAVITY, 9.81);
+        assert_eq!(exo_core::leg::PAPER_BODY_MASS, 72.6);
+        assert_eq!(exo_core::leg::PAPER_HEIGHT, 1.814);
     }
 }

@@ -20,7 +20,7 @@ mod _core {
     #[pymodule_export]
     use crate::leg::PyLeg;
     #[pymodule_export]
-    use crate::sim::{controller_defaults, simulate};
+    use crate::sim::{check_controller, controller_defaults, simulate};
 
     #[pymodule_init]
     fn init(m: &Bound<'_, PyModule>) -> PyResult<()> {

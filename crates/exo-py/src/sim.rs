@@ -16,6 +16,22 @@ pub fn controller_defaults<'py>(py: Python<'py>, name: &str) -> PyResult<Bound<'
     defaults_dict(py, name)
 }
 
+/// Checks `params` for controller `name` at sampling period `dt` without running:
+/// unknown keys, wrong types and out-of-range values raise `ConfigError`.
+#[pyfunction]
+#[pyo3(signature = (name, params, dt = 0.001))]
+pub fn check_controller(
+    py: Python<'_>,
+    name: &str,
+    params: Option<Bound<'_, PyDict>>,
+    dt: f64,
+) -> PyResult<()> {
+    let cfg = config_from_dict(py, name, params.as_ref())?;
+    cfg.build(exo_core::leg::LegParams::paper_subject(), dt)
+        .map(|_| ())
+        .map_err(|e| PyExoError(e).into())
+}
+
 fn plant_kind(py: Python<'_>, plant: &str, substeps: u32) -> PyResult<PlantKind> {
     match plant {
         "continuous" => Ok(PlantKind::Continuous { substeps }),

@@ -56,10 +56,15 @@ pub struct AfoftsmcParams {
     pub sigma: [f64; 2],
     /// Reaching exponent α in (0, 1) (paper: 0.5).
     pub alpha: f64,
-    /// GL memory length `L` in samples. **Not given in the paper** (NOTES item 6). The
-    /// default 3000 is the whole 3 s experiment at T = 1 ms: the finite-memory sum (13)
-    /// then equals the full definition (11) with `a = 0`, the "global memory" the paper
-    /// argues for. `scripts/sweep_memory.py` shows the effect of shorter memories.
+    /// GL memory length `L` in samples. **Not given in the paper** (NOTES item 6).
+    ///
+    /// With λ = −1.7 the weights grow like `j^0.7`, so the oldest samples weigh most and
+    /// `L` sets how strongly the fractional term acts. The default, 100 samples (0.1 s),
+    /// is the longest memory of the sweep in `scripts/sweep_memory.py` for which the
+    /// paper's closed loop stays at its noise floor in the second half of the run; from
+    /// about 150 samples on, the 1.7-order integral makes the slow error loop oscillate,
+    /// and full memory (3000 samples, the whole run, where (13) equals (11)) leaves
+    /// knee errors near 0.1 rad. See `docs/paper-gaps.md` for the numbers.
     pub memory: usize,
     /// Step of the fractional term in the equivalent control.
     pub fractional_at: FractionalAt,

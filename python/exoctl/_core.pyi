@@ -1,0 +1,111 @@
+"""Compiled core of exoctl (Rust, via pyo3): leg dynamics, controllers, closed-loop runner.
+
+Hand-written stub; checked with ``python -m mypy.stubtest exoctl._core``.
+"""
+
+from typing import final
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+__all__ = [
+    "ConfigError",
+    "DivergenceError",
+    "ExoError",
+    "Leg",
+    "__version__",
+    "check_controller",
+    "controller_defaults",
+    "simulate",
+]
+
+__version__: str
+
+_Array = NDArray[np.float64]
+_ParamValue = float | list[float] | int | str
+
+class ExoError(Exception):
+    """Base class of every exoctl error."""
+
+class ConfigError(ExoError, ValueError):
+    """An invalid parameter, name, shape or input value."""
+
+class DivergenceError(ExoError):
+    """The closed loop produced a non-finite state, torque or sliding variable."""
+
+    step: int
+    t: float
+    partial: dict[str, _Array]
+
+@final
+class Leg:
+    """Two-link swing leg (thigh, shank + foot), SI units, inertias about each COM."""
+
+    def __new__(
+        cls,
+        m1: float,
+        m2: float,
+        l1: float,
+        l2: float,
+        lc1: float,
+        lc2: float,
+        i1: float,
+        i2: float,
+        g: float = 9.81,
+    ) -> Leg: ...
+    @staticmethod
+    def winter(body_mass: float = 72.6, height: float = 1.814) -> Leg: ...
+    def with_exo(
+        self,
+        thigh_mass: float = 0.0,
+        thigh_com: float = 0.0,
+        thigh_inertia: float = 0.0,
+        shank_mass: float = 0.0,
+        shank_com: float = 0.0,
+        shank_inertia: float = 0.0,
+    ) -> Leg: ...
+    @property
+    def m1(self) -> float: ...
+    @property
+    def m2(self) -> float: ...
+    @property
+    def l1(self) -> float: ...
+    @property
+    def l2(self) -> float: ...
+    @property
+    def lc1(self) -> float: ...
+    @property
+    def lc2(self) -> float: ...
+    @property
+    def i1(self) -> float: ...
+    @property
+    def i2(self) -> float: ...
+    @property
+    def g(self) -> float: ...
+    def to_dict(self) -> dict[str, float]: ...
+    def mass_matrix(self, q: ArrayLike) -> _Array: ...
+    def coriolis(self, q: ArrayLike, qd: ArrayLike) -> _Array: ...
+    def gravity(self, q: ArrayLike) -> _Array: ...
+    def potential(self, q: ArrayLike) -> float: ...
+    def kinetic(self, q: ArrayLike, qd: ArrayLike) -> float: ...
+
+def controller_defaults(name: str) -> dict[str, _ParamValue]: ...
+def check_controller(
+    name: str, params: dict[str, _ParamValue] | None, dt: float = 0.001
+) -> None: ...
+def simulate(
+    *,
+    leg: Leg,
+    true_leg: Leg,
+    controller: str,
+    params: dict[str, _ParamValue],
+    plant: str,
+    substeps: int,
+    q_ref: _Array,
+    qd_ref: _Array,
+    x0: _Array,
+    dt: float,
+    disturbance: str,
+    amplitude: float,
+    frequency: float,
+) -> dict[str, _Array]: ...

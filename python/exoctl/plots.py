@@ -1,0 +1,203 @@
+"""Figures like the paper's Figures 3-6, drawn with matplotlib's Agg canvas.
+
+matplotlib is imported when a figure is made, not when :mod:`exoctl` is imported. The
+figures are :class:`matplotlib.figure.Figure` objects on an Agg canvas, created without
+``pyplot``, so they work headless and leave pyplot's global state alone.
+
+Every function takes the runs as a mapping ``label -> Result`` (in legend order); all runs
+must share one time grid and one reference.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Mapping
+from pathlib import Path
+from typing import IO, TYPE_CHECKING
+
+import numpy as np
+
+from exoctl._io import atomic_save
+
+if TYPE_CHECKING:
+    from matplotlib.axes import Axes
+    from matplotlib.figure import Figure
+
+    from exoctl.simulation import Result
+
+__all__ = [
+    "FIGURES",
+    "save_all",
+    "sliding_figure",
+    "torque_figure",
+    "tracking_error_figure",
+    "tracking_figure",
+]
+
+_JOINTS = ("hip", "knee")
+# One colour per controller, the same in every figure; other labels cycle through these.
+_COLORS = {"csmc": "tab:blue", "ftsmc": "tab:green", "afoftsmc": "tab:red"}
+_CYCLE = ("tab:blue", "tab:green", "tab:red", "tab:purple", "tab:orange", "tab:brown")
+
+
+def _check(results: Mapping[str, Result]) -> None:
+    if not results:
+        raise ValueError("no results to plot")
+    first = next(iter(results.values()))
+    for label, r in results.items():
+        if r.t.shape != first.t.shape or not np.array_equal(r.t, first.t):
+            raise ValueError(f"result {label!r} has a different time grid from the first one")
+
+
+def _new_figure(title: str) -> tuple[Figure, list[Axes]]:
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    fig = Figure(figsize=(8.0, 6.0), layout="constrained")
+    FigureCanvasAgg(fig)
+    axes = list(fig.subplots(2, 1, sharex=True))
+    fig.suptitle(title)
+    return fig, axes
+
+
+def _color(label: str, index: int) -> str:
+    return _COLORS.get(label.lower(), _CYCLE[index % len(_CYCLE)])
+
+
+def _per_joint(
+    results: Mapping[str, Result],
+    title: str,
+    ylabels: tuple[str, str],
+    series: Callable[[Result], np.ndarray],
+    *,
+    reference: bool = False,
+) -> Figure:
+    _check(results)
+    fig, axes = _new_figure(title)
+    first = next(iter(results.values()))
+    for j, ax in enumerate(axes):
+        if reference:
+            # Drawn on top (zorder) so that tracking runs do not hide it.
+            ax.plot(first.t, first.q_ref[j], "k--", lw=1.2, label="reference", zorder=3)
+        for i, (label, r) in enumerate(results.items()):
+            ax.plot(
+                r.t, series(r)[j], color=_color(label, i), lw=0.9, alpha=0.85, label=label.upper()
+            )
+        ax.set_ylabel(ylabels[j])
+        ax.set_title(f"({'ab'[j]}) {_JOINTS[j]} joint", loc="left", fontsize="medium")
+        ax.grid(True, alpha=0.3)
+        ax.legend(loc="best", fontsize="small")
+    axes[-1].set_xlabel("time (s)")
+    return fig
+
+
+def tracking_figure(results: Mapping[str, Result]) -> Figure:
+    """Figure 3: joint angles of each run and the reference.
+
+    Parameters
+    ----------
+    results : mapping of str to Result
+        Runs in legend order.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+    """
+    return _per_joint(
+        results,
+        "Trajectory tracking",
+        ("hip flexion q1 (rad)", "knee angle q2 (rad, flexion < 0)"),
+        lambda r: r.q,
+        reference=True,
+    )
+
+
+def torque_figure(results: Mapping[str, Result]) -> Figure:
+    """Figure 4: control torques ``u(k)``.
+
+    Parameters
+    ----------
+    results : mapping of str to Result
+        Runs in legend order.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+    """
+    return _per_joint(
+        results, "Control input", ("hip torque u1 (N·m)", "knee torque u2 (N·m)"), lambda r: r.tau
+    )
+
+
+def tracking_error_figure(results: Mapping[str, Result]) -> Figure:
+    """Figure 5: tracking errors ``e = q_ref - q``.
+
+    Parameters
+    ----------
+    results : mapping of str to Result
+        Runs in legend order.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+    """
+    return _per_joint(
+        results, "Tracking error", ("hip error e1 (rad)", "knee error e2 (rad)"), lambda r: r.e
+    )
+
+
+def sliding_figure(results: Mapping[str, Result]) -> Figure:
+    """Figure 6: sliding variables ``s(k)`` (each controller's own surface).
+
+    Parameters
+    ----------
+    results : mapping of str to Result
+        Runs in legend order.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+    """
+    return _per_joint(results, "Sliding variables", ("s1 (hip)", "s2 (knee)"), lambda r: r.s)
+
+
+#: File name -> figure function, as written by :func:`save_all`.
+FIGURES: dict[str, Callable[[Mapping[str, Result]], Figure]] = {
+    "fig3_tracking.png": tracking_figure,
+    "fig4_torque.png": torque_figure,
+    "fig5_error.png": tracking_error_figure,
+    "fig6_sliding.png": sliding_figure,
+}
+
+
+def _png_writer(fig: Figure, dpi: int) -> Callable[[IO[bytes]], None]:
+    def write(f: IO[bytes]) -> None:
+        fig.savefig(f, format="png", dpi=dpi)
+
+    return write
+
+
+def save_all(results: Mapping[str, Result], out_dir: str | Path, *, dpi: int = 120) -> list[Path]:
+    """Write the four figures as PNG files to `out_dir` (each atomically).
+
+    Parameters
+    ----------
+    results : mapping of str to Result
+        Runs in legend order.
+    out_dir : str or Path
+        Output directory; created if missing.
+    dpi : int
+        Resolution of the PNG files.
+
+    Returns
+    -------
+    list of Path
+        The files written, in :data:`FIGURES` order.
+    """
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    written = []
+    for name, make in FIGURES.items():
+        path = out / name
+        atomic_save(path, _png_writer(make(results), dpi))
+        written.append(path)
+    return written

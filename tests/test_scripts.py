@@ -1,0 +1,43 @@
+"""The evidence scripts in scripts/ run, and the harmonic-count rule still picks the default."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+
+from conftest import REPO
+from exoctl.reference import DEFAULT_HARMONICS
+
+SCRIPTS = REPO / "scripts"
+
+
+def _run(script: str, *args: str) -> str:
+    proc = subprocess.run(
+        [sys.executable, str(SCRIPTS / script), *args],
+        capture_output=True,
+        text=True,
+        check=True,
+        cwd=REPO,
+    )
+    return proc.stdout
+
+
+def test_fit_reference_rule_selects_the_default_harmonics() -> None:
+    out = _run("fit_reference.py")
+    rows = [line.split() for line in out.splitlines() if line.split()[:1] == ["12"]]
+    # H = 12: hip max residual 0.2987 deg, knee 0.2060 deg (the numbers in the docstring)
+    assert rows and rows[0][1] == "hip" and rows[0][5] == "0.2987"
+    assert f"both joints: {DEFAULT_HARMONICS} " in out
+
+
+def test_sweep_memory_prints_one_line_per_length() -> None:
+    out = _run("sweep_memory.py", "--plant", "discrete", "--lengths", "1", "100")
+    lines = [line.split() for line in out.splitlines() if line.startswith("L=")]
+    assert [line[0] for line in lines] == ["L=1", "L=100"]
+    assert all(line[1] == "no" and len(line) == 12 for line in lines)
+
+
+def test_sweep_variants_covers_both_readings() -> None:
+    out = _run("sweep_variants.py", "--plant", "continuous")
+    for case in ("fractional_at=next", "fractional_at=current", "law=consistent", "law=literal"):
+        assert case in out
