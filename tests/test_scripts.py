@@ -5,6 +5,7 @@ from __future__ import annotations
 import subprocess
 import sys
 
+import exoctl
 from conftest import REPO
 from exoctl.reference import DEFAULT_HARMONICS
 
@@ -41,3 +42,16 @@ def test_sweep_variants_covers_both_readings() -> None:
     out = _run("sweep_variants.py", "--plant", "continuous")
     for case in ("fractional_at=next", "fractional_at=current", "law=consistent", "law=literal"):
         assert case in out
+
+
+def test_sweep_gaps_measures_every_gap_filler() -> None:
+    out = _run("sweep_gaps.py", "--plant", "discrete")
+    for section in ("reaching rate q_c", "terminal exponent alpha", "initial error", "k = step"):
+        assert section in out
+    assert "csmc q_c=50.0" in out and "afoftsmc k=seconds" in out
+
+
+def test_sweep_memory_rule_picks_the_default() -> None:
+    out = _run("sweep_memory.py", "--plant", "continuous")
+    default = exoctl.controller_defaults("afoftsmc")["memory"]
+    assert f"rule (longest L within 10x the L=1 floor): L = {default}" in out
