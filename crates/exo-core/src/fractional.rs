@@ -11,16 +11,18 @@
 //! give `L` (NOTES item 6). For `λ < −1` the weights grow like `j^(−λ−1)/Γ(−λ)`, so in a
 //! finite window the oldest sample weighs most; `L` matters.
 //!
-//! Layout: the window is stored twice in a buffer of `2(L + 1)` rows, newest first, so
-//! that the `L + 1` most recent samples are always one contiguous slice and the value
-//! is a plain dot product with the weights — no modulo in the inner loop. One operator
-//! carries `C` channels (one per joint), evaluated in the same pass.
+//! Layout: each channel's window is stored twice in a buffer of `2(L + 1)` samples,
+//! newest first, so that the `L + 1` most recent samples are always one contiguous slice
+//! and the value is a plain dot product with the weights — no modulo and no bounds check
+//! in the inner loop. One operator carries `C` channels (one per joint) in a
+//! structure-of-arrays layout, evaluated in the same pass over the weights.
 
 use alloc::boxed::Box;
 use alloc::vec;
 
 use crate::error::{Error, check};
 use crate::math::powf;
+use crate::simd;
 
 /// Largest memory accepted, in samples: 10⁷ (80 MB per channel pair); larger is a
 /// configuration mistake, not a study.
@@ -55,8 +57,10 @@ pub struct GlOperator<const C: usize> {
     /// `h^(−λ)`.
     scale: f64,
     weights: Box<[f64]>,
-    /// `2(L + 1)` rows; rows `head..head + L + 1` are the window, newest first.
-    buf: Box<[[f64; C]]>,
+    /// Structure of arrays: channel `c` owns `buf[2cn .. 2(c+1)n]` with `n = L + 1`, a
+    /// ring written twice, so that its window `head .. head + n` (newest first) is one
+    /// contiguous slice and the dot product vectorises without a modulo or a gather.
+    buf: Box<[f64]>,
     head: usize,
     value: [f64; C],
 }
@@ -82,7 +86,7 @@ impl<const C: usize> GlOperator<C> {
             lambda,
             scale: powf(h, -lambda),
             weights,
-            buf: vec![[0.0; C]; 2 * n].into_boxed_slice(),
+            buf: vec![0.0; 2 * n * C].into_boxed_slice(),
             head: 0,
             value: [0.0; C],
         })
@@ -113,9 +117,18 @@ impl<const C: usize> GlOperator<C> {
         self.value
     }
 
+    /// The window of channel `c`, newest sample first (`L + 1` samples).
+    ///
+    /// # Panics
+    /// If `c >= C`.
+    pub fn window(&self, c: usize) -> &[f64] {
+        let n = self.weights.len();
+        &self.buf[2 * n * c + self.head..][..n]
+    }
+
     /// Clears the history to zero.
     pub fn reset(&mut self) {
-        self.buf.iter_mut().for_each(|r| *r = [0.0; C]);
+        self.buf.fill(0.0);
         self.head = 0;
         self.value = [0.0; C];
     }
@@ -124,9 +137,11 @@ impl<const C: usize> GlOperator<C> {
     pub fn push(&mut self, x: [f64; C]) -> [f64; C] {
         let n = self.weights.len();
         self.head = if self.head == 0 { n - 1 } else { self.head - 1 };
-        self.buf[self.head] = x;
-        self.buf[self.head + n] = x;
-        self.value = self.dot();
+        self.write_head(x);
+        let windows: [&[f64]; C] =
+            core::array::from_fn(|c| &self.buf[2 * n * c + self.head..][..n]);
+        let acc = dot(&self.weights, windows);
+        self.value = core::array::from_fn(|c| acc[c] * self.scale);
         self.value
     }
 
@@ -136,28 +151,36 @@ impl<const C: usize> GlOperator<C> {
     /// a predicted error one step ahead and correct it with the measured one.
     pub fn replace_latest(&mut self, x: [f64; C]) -> [f64; C] {
         let n = self.weights.len();
-        let old = self.buf[self.head];
-        self.buf[self.head] = x;
-        self.buf[self.head + n] = x;
+        let old: [f64; C] = core::array::from_fn(|c| self.buf[2 * n * c + self.head]);
+        self.write_head(x);
         for c in 0..C {
             self.value[c] += self.scale * (x[c] - old[c]);
         }
         self.value
     }
 
-    fn dot(&self) -> [f64; C] {
+    /// Writes `x` at the head of every channel's ring, in both copies.
+    #[inline]
+    fn write_head(&mut self, x: [f64; C]) {
         let n = self.weights.len();
-        let window = &self.buf[self.head..self.head + n];
-        let mut acc = [0.0; C];
-        for (w, row) in self.weights.iter().zip(window) {
-            for c in 0..C {
-                acc[c] += w * row[c];
-            }
+        for (c, &v) in x.iter().enumerate() {
+            let ring = &mut self.buf[2 * n * c..][..2 * n];
+            ring[self.head] = v;
+            ring[self.head + n] = v;
         }
-        for a in &mut acc {
-            *a *= self.scale;
-        }
-        acc
+    }
+}
+
+/// `Σ_j w_j x_c[j]` for every channel `c`: two channels (the joints) in one pass over
+/// the weights, other counts one channel at a time. See [`crate::simd`] for why the
+/// result does not depend on the instruction set.
+#[inline]
+pub(crate) fn dot<const C: usize>(w: &[f64], x: [&[f64]; C]) -> [f64; C] {
+    if C == 2 {
+        let d = simd::dot2(w, x[0], x[1]);
+        core::array::from_fn(|c| d[c])
+    } else {
+        core::array::from_fn(|c| simd::dot1(w, x[c]))
     }
 }
 

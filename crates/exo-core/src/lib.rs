@@ -46,6 +46,7 @@ pub mod leg;
 pub mod math;
 pub mod plant;
 pub mod sim;
+mod simd;
 
 pub use error::Error;
 

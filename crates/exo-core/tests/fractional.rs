@@ -111,3 +111,30 @@ proptest! {
         }
     }
 }
+
+proptest! {
+    /// The two-channel SIMD path with `replace_latest` interleaved, against the direct sum,
+    /// for memories on both sides of the 8-lane chunking.
+    #[test]
+    fn two_channels_with_replacements_equal_direct_sum(
+        lambda in -2.0f64..1.0,
+        memory in 1usize..80,
+        xs in prop::collection::vec((-1.0f64..1.0, -1.0f64..1.0, -1.0f64..1.0), 1..200),
+    ) {
+        let h = 1e-2;
+        let mut op = GlOperator::<2>::new(lambda, memory, h).unwrap();
+        let hip: Vec<f64> = xs.iter().map(|t| t.0).collect();
+        let knee: Vec<f64> = xs.iter().map(|t| t.1).collect();
+        for k in 0..xs.len() {
+            // Push a wrong value first, then correct it, as AFOFTSMC does.
+            op.push([xs[k].2, -xs[k].2]);
+            let v = op.replace_latest([hip[k], knee[k]]);
+            let d = [direct(&hip, k, lambda, memory, h), direct(&knee, k, lambda, memory, h)];
+            for c in 0..2 {
+                prop_assert!((v[c] - d[c]).abs() <= 1e-10 * (1.0 + d[c].abs()), "c={c} k={k}");
+            }
+            prop_assert_eq!(op.window(0)[0], hip[k]);
+            prop_assert_eq!(op.window(1)[memory.min(k)], knee[k - memory.min(k)]);
+        }
+    }
+}
