@@ -125,6 +125,7 @@ def test_controller_defaults_have_the_documented_keys() -> None:
             "alpha",
             "memory",
             "fractional_at",
+            "fractional_kernel",
         },
     }
     for name, keys in expected.items():
@@ -135,6 +136,7 @@ def test_controller_defaults_have_the_documented_keys() -> None:
     assert (afo["eps"], afo["m"], afo["delta"], afo["alpha"]) == (500.0, 2.0, 160.0, 0.5)
     assert afo["sigma"] == [0.6, 0.6] and afo["lambda"] == -1.7
     assert isinstance(afo["memory"], int) and afo["fractional_at"] in ("next", "current")
+    assert afo["fractional_kernel"] == "exact"
     assert _core.controller_defaults("ftsmc")["law"] in ("consistent", "literal")
     with pytest.raises(_core.ConfigError, match="pid"):
         _core.controller_defaults("pid")
@@ -331,3 +333,24 @@ def test_result_does_not_freeze_the_callers_arrays() -> None:
     assert not res.q.flags.writeable
     assert arrays["q"].flags.writeable
     arrays["q"][0, 0] = 1.0  # the caller may still write to its own array
+
+
+# ----------------------------------------------------------------------------- SOE kernel
+
+
+def test_soe_kernel_tracks_the_exact_kernel() -> None:
+    base = Scenario.paper().replace(controller="afoftsmc", duration=1.0)
+    for memory in (100, 2000):
+        exact = exoctl.simulate(base.replace(params={"memory": memory}))
+        soe = exoctl.simulate(base.replace(params={"memory": memory, "fractional_kernel": "soe"}))
+        # The kernels differ by ~1e-9 relative in the weights; the closed loop keeps it small.
+        assert np.max(np.abs(soe.q - exact.q)) < 1e-8
+        assert np.max(np.abs(soe.tau - exact.tau)) < 1e-5 * np.max(np.abs(exact.tau))
+
+
+def test_soe_kernel_rejects_bad_input() -> None:
+    with pytest.raises(_core.ConfigError, match="fractional_kernel"):
+        _core.check_controller("afoftsmc", {"fractional_kernel": "fast"})
+    with pytest.raises(_core.ConfigError, match="lambda"):
+        _core.check_controller("afoftsmc", {"fractional_kernel": "soe", "lambda": -2.5})
+    _core.check_controller("afoftsmc", {"fractional_kernel": "soe", "memory": 10**6})

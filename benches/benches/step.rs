@@ -1,12 +1,28 @@
-//! Per-step latency of exo-core's hot paths.
+//! Per-step latency of exo-core's hot paths, and the paper scenario end to end.
 //!
-//! Run: `cargo bench -p exo-bench --bench step`. Results are recorded in BENCHMARKS.md.
+//! Run: `cargo bench -p exo-bench --bench step`; `python scripts/bench.py` runs it and
+//! prints the table of BENCHMARKS.md (ns per step, ns per memory term).
+//!
+//! Benchmark ids (`group/name`):
+//! - `controller/{csmc,ftsmc}`, `controller/afoftsmc_{exact,soe}_L{L}`: one `step`.
+//! - `gl/exact_L{L}`, `gl/soe_L{L}`: one two-channel `push` of the fractional operator.
+//! - `model/discrete_affine` (f and b), `model/discrete_step`, `model/continuous_step`
+//!   (one RK4 period of the plant).
+//! - `scenario/paper_3x3000`: the three controllers on the paper's 3 s scenario with the
+//!   continuous plant, including building them and the traces.
 
 use std::hint::black_box;
 
-use criterion::{Criterion, criterion_group, criterion_main};
+use criterion::measurement::WallTime;
+use criterion::{BenchmarkGroup, Criterion, criterion_group, criterion_main};
+use exo_core::fractional::{GlOperator, SoeOperator};
 use exo_core::prelude::*;
 use nalgebra::Vector2;
+
+/// Memories of the exact-kernel benches (the list).
+const EXACT_MEMORIES: [usize; 5] = [10, 100, 1000, 3000, 10_000];
+/// Memories of the SOE benches: its cost should not depend on them.
+const SOE_MEMORIES: [usize; 6] = [100, 1000, 10_000, 100_000, 1_000_000, 10_000_000];
 
 fn reference(k: usize) -> State {
     // A smooth gait-like reference; the exact shape does not matter for latency.
@@ -20,11 +36,11 @@ fn reference(k: usize) -> State {
     ])
 }
 
-fn bench_controller(c: &mut Criterion, name: &str, mut ctrl: AnyController) {
+fn bench_controller(g: &mut BenchmarkGroup<'_, WallTime>, name: &str, mut ctrl: AnyController) {
     let x = State::from_array([0.05, -0.2, 0.1, -0.3]);
     let refs: Vec<State> = (0..1024).map(reference).collect();
     let mut k = 0usize;
-    c.bench_function(name, |b| {
+    g.bench_function(name, |b| {
         b.iter(|| {
             k = (k + 1) & 1023;
             black_box(ctrl.step(black_box(&x), &refs[k], &refs[(k + 1) & 1023]))
@@ -35,22 +51,56 @@ fn bench_controller(c: &mut Criterion, name: &str, mut ctrl: AnyController) {
 fn controllers(c: &mut Criterion) {
     let leg = LegParams::paper_subject();
     let build = |cfg: ControllerConfig| cfg.build(leg, PAPER_DT).unwrap();
+    let mut g = c.benchmark_group("controller");
+    let g = &mut g;
     bench_controller(
-        c,
-        "csmc_step",
+        g,
+        "csmc",
         build(ControllerConfig::Csmc(CsmcParams::default())),
     );
     bench_controller(
-        c,
-        "ftsmc_step",
+        g,
+        "ftsmc",
         build(ControllerConfig::Ftsmc(FtsmcParams::default())),
     );
-    for memory in [10, 100, 1000, 3000, 10000] {
+    for memory in EXACT_MEMORIES {
         let cfg = ControllerConfig::Afoftsmc(AfoftsmcParams {
             memory,
             ..Default::default()
         });
-        bench_controller(c, &format!("afoftsmc_step_L{memory}"), build(cfg));
+        bench_controller(g, &format!("afoftsmc_exact_L{memory}"), build(cfg));
+    }
+    for memory in SOE_MEMORIES {
+        let cfg = ControllerConfig::Afoftsmc(AfoftsmcParams {
+            memory,
+            fractional_kernel: FractionalKernel::Soe,
+            ..Default::default()
+        });
+        bench_controller(g, &format!("afoftsmc_soe_L{memory}"), build(cfg));
+    }
+}
+
+fn fractional(c: &mut Criterion) {
+    let mut g = c.benchmark_group("gl");
+    for memory in EXACT_MEMORIES {
+        let mut gl = GlOperator::<2>::new(-1.7, memory, PAPER_DT).unwrap();
+        let mut v = 0.0;
+        g.bench_function(format!("exact_L{memory}"), |b| {
+            b.iter(|| {
+                v += 1e-3;
+                black_box(gl.push(black_box([v, -v])))
+            })
+        });
+    }
+    for memory in SOE_MEMORIES {
+        let mut gl = SoeOperator::<2>::new(-1.7, memory, PAPER_DT).unwrap();
+        let mut v = 0.0;
+        g.bench_function(format!("soe_L{memory}"), |b| {
+            b.iter(|| {
+                v += 1e-3;
+                black_box(gl.push(black_box([v, -v])))
+            })
+        });
     }
 }
 
@@ -60,21 +110,54 @@ fn models(c: &mut Criterion) {
     let plant = ContinuousPlant::new(leg, PAPER_DT, 1).unwrap();
     let x = State::from_array([0.2, -0.5, 1.0, -2.0]);
     let u = Vector2::new(10.0, -3.0);
-    c.bench_function("discrete_affine", |b| {
+    let mut g = c.benchmark_group("model");
+    g.bench_function("discrete_affine", |b| {
         b.iter(|| black_box(model.affine(black_box(&x))))
     });
-    c.bench_function("continuous_plant_step", |b| {
-        b.iter(|| black_box(plant.step(black_box(&x), black_box(&u))))
+    g.bench_function("discrete_step", |b| {
+        b.iter(|| black_box(model.step(black_box(&x), black_box(&u))))
     });
-    let mut gl = GlOperator::<2>::new(-1.7, 3000, PAPER_DT).unwrap();
-    let mut v = 0.0;
-    c.bench_function("gl_push_L3000", |b| {
-        b.iter(|| {
-            v += 1e-3;
-            black_box(gl.push(black_box([v, -v])))
-        })
+    g.bench_function("continuous_step", |b| {
+        b.iter(|| black_box(plant.step(black_box(&x), black_box(&u))))
     });
 }
 
-criterion_group!(benches, controllers, models);
+/// The paper's scenario as `Scenario.paper()` builds it, with the synthetic reference.
+fn paper_scenario(controller: ControllerConfig) -> Scenario {
+    let leg = LegParams::paper_subject();
+    let mut x0 = reference(0);
+    x0.q[1] -= 0.0529;
+    Scenario {
+        nominal: leg,
+        true_leg: leg,
+        controller,
+        plant: PlantKind::Continuous { substeps: 1 },
+        disturbance: Disturbance::PAPER,
+        x0,
+        dt: PAPER_DT,
+    }
+}
+
+fn scenario(c: &mut Criterion) {
+    let refs: Vec<State> = (0..=3000).map(reference).collect();
+    let scenarios = [
+        paper_scenario(ControllerConfig::Afoftsmc(AfoftsmcParams::default())),
+        paper_scenario(ControllerConfig::Csmc(CsmcParams::default())),
+        paper_scenario(ControllerConfig::Ftsmc(FtsmcParams::default())),
+    ];
+    let mut group = c.benchmark_group("scenario");
+    group.sample_size(30);
+    group.bench_function("paper_3x3000", |b| {
+        b.iter(|| {
+            for sc in &scenarios {
+                let mut trace = Trace::new(3000);
+                simulate(black_box(sc), &refs, &mut trace).unwrap();
+                black_box(&trace);
+            }
+        })
+    });
+    group.finish();
+}
+
+criterion_group!(benches, controllers, fractional, models, scenario);
 criterion_main!(benches);

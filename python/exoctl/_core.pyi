@@ -89,7 +89,18 @@ class Leg:
     def potential(self, q: ArrayLike) -> float: ...
     def kinetic(self, q: ArrayLike, qd: ArrayLike) -> float: ...
 
-def controller_defaults(name: str) -> dict[str, _ParamValue]: ...
+def controller_defaults(name: str) -> dict[str, _ParamValue]:
+    """Every parameter of controller `name` ("csmc", "ftsmc", "afoftsmc") with its default.
+
+    Per-joint parameters are ``[hip, knee]`` lists (a single number sets both). String
+    choices: FTSMC ``law`` = "consistent" | "literal"; AFOFTSMC ``fractional_at`` =
+    "next" | "current" and ``fractional_kernel`` = "exact" (default: the paper's
+    finite-memory Grünwald-Letnikov sum, O(memory) per step) | "soe" (the newest 32
+    samples exact, older weights compressed into a sum of exponentials: O(1) in memory
+    per step, weights within about 1e-9 relative of the exact ones, needs
+    -2 < lambda < 1; worth it for memories of about 1000 samples and more).
+    """
+
 def check_controller(
     name: str, params: dict[str, _ParamValue] | None, dt: float = 0.001
 ) -> None: ...

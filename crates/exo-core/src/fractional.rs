@@ -1,7 +1,7 @@
 //! The Grünwald–Letnikov fractional operator with finite memory, eqs. (11)–(14).
 //!
 //! ```text
-//! D^λ f(k) = h^(−λ) Σ_{j=0}^{L} w_j f(k − j),   w_0 = 1,   w_j = w_{j−1} (1 − (λ + 1)/j)
+//! D^λ f(k) = h^(−λ) Σ_{j=0}^{L} w_j f(k − j),   w_0 = 1,   w_j = w_{j−1} (j − 1 − λ)/j
 //! ```
 //! `w_j = (−1)^j binom(λ, j)`. For `λ > 0` this is a differentiator (λ = 1 is the backward
 //! difference), for `λ < 0` an integrator (λ = −1 is the rectangle sum). History before
@@ -24,6 +24,9 @@ use crate::error::{Error, check};
 use crate::math::powf;
 use crate::simd;
 
+mod soe;
+pub use soe::{DEFAULT_SOE_WINDOW, SoeOperator};
+
 /// Largest memory accepted, in samples: 10⁷ (80 MB per channel pair); larger is a
 /// configuration mistake, not a study.
 pub const MAX_MEMORY: usize = 10_000_000;
@@ -45,7 +48,10 @@ pub fn gl_weights(lambda: f64, memory: usize) -> Result<Box<[f64]>, Error> {
     let mut w = vec![0.0; memory + 1].into_boxed_slice();
     w[0] = 1.0;
     for j in 1..=memory {
-        w[j] = w[j - 1] * (1.0 - (lambda + 1.0) / j as f64);
+        // `(j − 1 − λ)/j` rather than `1 − (λ + 1)/j`: the same number, without the
+        // cancellation that costs digits when λ is near 0 (w_1 = −λ exactly).
+        let jf = j as f64;
+        w[j] = w[j - 1] * ((jf - 1.0 - lambda) / jf);
     }
     Ok(w)
 }
@@ -181,6 +187,118 @@ pub(crate) fn dot<const C: usize>(w: &[f64], x: [&[f64]; C]) -> [f64; C] {
         core::array::from_fn(|c| d[c])
     } else {
         core::array::from_fn(|c| simd::dot1(w, x[c]))
+    }
+}
+
+/// Which kernel a fractional term uses.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum FractionalKernel {
+    /// [`GlOperator`]: the exact finite-memory sum, O(L) per step.
+    #[default]
+    Exact,
+    /// [`SoeOperator`]: exact recent window plus sum-of-exponentials tail, O(1) in `L`
+    /// per step, weights within about 10⁻⁹ relative of the exact ones (−2 < λ < 1).
+    Soe,
+}
+
+/// A GL operator with either kernel, statically dispatched.
+#[derive(Debug, Clone)]
+pub enum Fractional<const C: usize> {
+    /// See [`GlOperator`].
+    Exact(GlOperator<C>),
+    /// See [`SoeOperator`] (boxed: its fixed part is several times the exact one's).
+    Soe(Box<SoeOperator<C>>),
+}
+
+impl<const C: usize> Fractional<C> {
+    /// An operator of order `lambda`, memory `memory` and step `h` with `kernel`.
+    ///
+    /// # Errors
+    /// As [`GlOperator::new`] or [`SoeOperator::new`].
+    pub fn new(
+        kernel: FractionalKernel,
+        lambda: f64,
+        memory: usize,
+        h: f64,
+    ) -> Result<Self, Error> {
+        Ok(match kernel {
+            FractionalKernel::Exact => Self::Exact(GlOperator::new(lambda, memory, h)?),
+            FractionalKernel::Soe => Self::Soe(Box::new(SoeOperator::new(lambda, memory, h)?)),
+        })
+    }
+
+    /// The kernel.
+    pub fn kernel(&self) -> FractionalKernel {
+        match self {
+            Self::Exact(_) => FractionalKernel::Exact,
+            Self::Soe(_) => FractionalKernel::Soe,
+        }
+    }
+
+    /// The order λ.
+    pub fn order(&self) -> f64 {
+        match self {
+            Self::Exact(op) => op.order(),
+            Self::Soe(op) => op.order(),
+        }
+    }
+
+    /// The memory length `L`.
+    pub fn memory(&self) -> usize {
+        match self {
+            Self::Exact(op) => op.memory(),
+            Self::Soe(op) => op.memory(),
+        }
+    }
+
+    /// `h^(−λ)`.
+    pub fn scale(&self) -> f64 {
+        match self {
+            Self::Exact(op) => op.scale(),
+            Self::Soe(op) => op.scale(),
+        }
+    }
+
+    /// The weight of lag `j` (without `h^(−λ)`), zero beyond `L`.
+    pub fn weight(&self, j: usize) -> f64 {
+        match self {
+            Self::Exact(op) => op.weights().get(j).copied().unwrap_or(0.0),
+            Self::Soe(op) => op.weight(j),
+        }
+    }
+
+    /// The value after the latest `push`.
+    pub fn value(&self) -> [f64; C] {
+        match self {
+            Self::Exact(op) => op.value(),
+            Self::Soe(op) => op.value(),
+        }
+    }
+
+    /// See [`GlOperator::push`].
+    #[inline]
+    pub fn push(&mut self, x: [f64; C]) -> [f64; C] {
+        match self {
+            Self::Exact(op) => op.push(x),
+            Self::Soe(op) => op.push(x),
+        }
+    }
+
+    /// See [`GlOperator::replace_latest`].
+    #[inline]
+    pub fn replace_latest(&mut self, x: [f64; C]) -> [f64; C] {
+        match self {
+            Self::Exact(op) => op.replace_latest(x),
+            Self::Soe(op) => op.replace_latest(x),
+        }
+    }
+
+    /// Clears the history to zero.
+    pub fn reset(&mut self) {
+        match self {
+            Self::Exact(op) => op.reset(),
+            Self::Soe(op) => op.reset(),
+        }
     }
 }
 

@@ -58,7 +58,7 @@ pub mod prelude {
         CsmcParams, FractionalAt, Ftsmc, FtsmcLaw, FtsmcParams,
     };
     pub use crate::discrete::{Affine, DiscreteModel, PAPER_DT};
-    pub use crate::fractional::GlOperator;
+    pub use crate::fractional::{Fractional, FractionalKernel, GlOperator, SoeOperator};
     pub use crate::leg::{LegParams, LinkMass, State};
     pub use crate::plant::{ContinuousPlant, Disturbance, Plant, PlantKind};
     pub use crate::sim::{Scenario, Trace, run, simulate};

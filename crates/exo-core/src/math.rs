@@ -16,6 +16,14 @@ mod backend {
         x.cos()
     }
     #[inline]
+    pub fn exp(x: f64) -> f64 {
+        x.exp()
+    }
+    #[inline]
+    pub fn floor(x: f64) -> f64 {
+        x.floor()
+    }
+    #[inline]
     pub fn exp_m1(x: f64) -> f64 {
         x.exp_m1()
     }
@@ -37,6 +45,14 @@ mod backend {
         libm::cos(x)
     }
     #[inline]
+    pub fn exp(x: f64) -> f64 {
+        libm::exp(x)
+    }
+    #[inline]
+    pub fn floor(x: f64) -> f64 {
+        libm::floor(x)
+    }
+    #[inline]
     pub fn exp_m1(x: f64) -> f64 {
         libm::expm1(x)
     }
@@ -46,7 +62,7 @@ mod backend {
     }
 }
 
-pub use backend::{cos, exp_m1, powf, sin};
+pub use backend::{cos, exp, exp_m1, floor, powf, sin};
 
 /// Sign function with `sgn(0) = 0`, as the paper's formulas use it.
 ///
@@ -63,6 +79,16 @@ pub fn sgn(x: f64) -> f64 {
         // 0.0 for ±0, NaN for NaN.
         x * 0.0
     }
+}
+
+/// `sin(π x)`, exact at integers (where `sin(π * x)` would leave a rounding residue).
+#[inline]
+pub fn sin_pi(x: f64) -> f64 {
+    // x = n + f with n an integer and |f| <= 1/2: sin(π x) = (−1)^n sin(π f).
+    let n = floor(x + 0.5);
+    let s = sin(core::f64::consts::PI * (x - n));
+    // |n| < 2^53 for every x where the result is not already 0.
+    if (n as i64) % 2 == 0 { s } else { -s }
 }
 
 /// Signed power `|z|^a · sgn(z)`.
@@ -104,6 +130,17 @@ mod tests {
         assert_eq!(sgn(2.0), 1.0);
         assert_eq!(sgn(-1e-300), -1.0);
         assert!(sgn(f64::NAN).is_nan());
+    }
+
+    #[test]
+    fn sin_pi_is_exact_at_integers() {
+        for n in -4..=4 {
+            assert_eq!(sin_pi(f64::from(n)), 0.0);
+        }
+        assert!((sin_pi(0.5) - 1.0).abs() < 1e-16 && (sin_pi(-1.5) - 1.0).abs() < 1e-16);
+        for x in [-1.9, -1.7, -0.3, 0.25, 0.9] {
+            assert!((sin_pi(x) - (core::f64::consts::PI * x).sin()).abs() < 1e-15);
+        }
     }
 
     #[test]

@@ -53,39 +53,82 @@ fn the_counter_sees_allocations() {
     drop(v);
 }
 
-#[test]
-fn controller_and_plant_steps_do_not_allocate() {
+/// `STEPS` controller and plant steps of `cfg` on each of `plants` allocate nothing.
+fn assert_steps_do_not_allocate(cfg: ControllerConfig, plants: &[PlantKind]) {
     let leg = LegParams::paper_subject();
     let dt = PAPER_DT;
     let reference = common::gait_reference(1000, dt);
-    let plants = [
-        Plant::new(PlantKind::Continuous { substeps: 1 }, leg, dt).unwrap(),
-        Plant::new(PlantKind::Discrete, leg, dt).unwrap(),
-    ];
-    for cfg in common::paper_controllers() {
-        for plant in &plants {
-            let mut ctrl = cfg.build(leg, dt).unwrap();
-            let mut x = reference[0];
-            let before = allocations();
-            for k in 0..STEPS {
-                let i = k % 1000;
-                let out = ctrl.step(&x, &reference[i], &reference[i + 1]);
-                x = plant.step(&x, &(out.tau + Disturbance::PAPER.at(k, dt)));
-                if !x.is_finite() {
-                    x = reference[i + 1];
-                }
+    for &kind in plants {
+        let plant = Plant::new(kind, leg, dt).unwrap();
+        let mut ctrl = cfg.build(leg, dt).unwrap();
+        let mut x = reference[0];
+        let before = allocations();
+        for k in 0..STEPS {
+            let i = k % 1000;
+            let out = ctrl.step(&x, &reference[i], &reference[i + 1]);
+            x = plant.step(&x, &(out.tau + Disturbance::PAPER.at(k, dt)));
+            if !x.is_finite() {
+                x = reference[i + 1];
             }
-            ctrl.reset();
-            let after = allocations();
-            assert_eq!(
-                after - before,
-                0,
-                "{} allocated {} times",
-                cfg.name(),
-                after - before
-            );
         }
+        ctrl.reset();
+        let after = allocations();
+        assert_eq!(
+            after - before,
+            0,
+            "{} allocated {} times",
+            cfg.name(),
+            after - before
+        );
     }
+}
+
+const BOTH: [PlantKind; 2] = [PlantKind::Continuous { substeps: 1 }, PlantKind::Discrete];
+
+// One test per controller, so that the test threads share the work.
+
+#[test]
+fn csmc_steps_do_not_allocate() {
+    assert_steps_do_not_allocate(ControllerConfig::Csmc(CsmcParams::default()), &BOTH);
+}
+
+#[test]
+fn ftsmc_steps_do_not_allocate() {
+    assert_steps_do_not_allocate(ControllerConfig::Ftsmc(FtsmcParams::default()), &BOTH);
+}
+
+#[test]
+fn afoftsmc_steps_do_not_allocate() {
+    assert_steps_do_not_allocate(ControllerConfig::Afoftsmc(AfoftsmcParams::default()), &BOTH);
+}
+
+#[test]
+fn afoftsmc_soe_steps_do_not_allocate() {
+    // A memory that makes the SOE kernel's shadow states restart 30 times; the plant
+    // does not matter for the controller's allocations.
+    let cfg = ControllerConfig::Afoftsmc(AfoftsmcParams {
+        memory: 3000,
+        fractional_kernel: FractionalKernel::Soe,
+        ..Default::default()
+    });
+    assert_steps_do_not_allocate(cfg, &BOTH[..1]);
+}
+
+#[test]
+fn fractional_operators_do_not_allocate() {
+    // Exact GL inside AFOFTSMC is covered above; here the SOE operator alone, both forms
+    // of its kernel (λ < −1 and λ > −1), through many restarts.
+    let mut soe = SoeOperator::<2>::new(-1.7, 1000, PAPER_DT).unwrap();
+    let mut soe_long = SoeOperator::<2>::new(0.3, 50_000, PAPER_DT).unwrap();
+    let before = allocations();
+    for k in 0..STEPS {
+        let x = [(k as f64 * 1e-3).sin(), (k % 17) as f64];
+        soe.push(x);
+        soe.replace_latest([x[1], x[0]]);
+        soe_long.push(x);
+    }
+    soe.reset();
+    assert_eq!(allocations() - before, 0);
 }
 
 #[test]

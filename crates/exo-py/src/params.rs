@@ -17,6 +17,7 @@ enum Field<'a> {
     Count(&'a mut usize),
     FtsmcLaw(&'a mut FtsmcLaw),
     FractionalAt(&'a mut FractionalAt),
+    Kernel(&'a mut FractionalKernel),
 }
 
 fn csmc_fields(p: &mut CsmcParams) -> Vec<(&'static str, Field<'_>)> {
@@ -51,6 +52,7 @@ fn afoftsmc_fields(p: &mut AfoftsmcParams) -> Vec<(&'static str, Field<'_>)> {
         ("alpha", Field::Scalar(&mut p.alpha)),
         ("memory", Field::Count(&mut p.memory)),
         ("fractional_at", Field::FractionalAt(&mut p.fractional_at)),
+        ("fractional_kernel", Field::Kernel(&mut p.fractional_kernel)),
     ]
 }
 
@@ -93,6 +95,13 @@ fn fractional_at_name(f: FractionalAt) -> &'static str {
     }
 }
 
+fn kernel_name(k: FractionalKernel) -> &'static str {
+    match k {
+        FractionalKernel::Exact => "exact",
+        FractionalKernel::Soe => "soe",
+    }
+}
+
 /// The defaults of controller `name` as a dict.
 pub fn defaults_dict<'py>(py: Python<'py>, name: &str) -> PyResult<Bound<'py, PyDict>> {
     let mut cfg = default_config(py, name)?;
@@ -105,6 +114,7 @@ pub fn defaults_dict<'py>(py: Python<'py>, name: &str) -> PyResult<Bound<'py, Py
                 Field::Count(v) => d.set_item(key, *v)?,
                 Field::FtsmcLaw(v) => d.set_item(key, law_name(*v))?,
                 Field::FractionalAt(v) => d.set_item(key, fractional_at_name(*v))?,
+                Field::Kernel(v) => d.set_item(key, kernel_name(*v))?,
             }
         }
         Ok(())
@@ -147,6 +157,13 @@ fn set_field(py: Python<'_>, key: &str, field: Field<'_>, v: &Bound<'_, PyAny>) 
                 Ok("next") => FractionalAt::Next,
                 Ok("current") => FractionalAt::Current,
                 _ => return Err(wrong("\"next\" or \"current\"")),
+            }
+        }
+        Field::Kernel(slot) => {
+            *slot = match v.extract::<String>().as_deref() {
+                Ok("exact") => FractionalKernel::Exact,
+                Ok("soe") => FractionalKernel::Soe,
+                _ => return Err(wrong("\"exact\" or \"soe\"")),
             }
         }
     }

@@ -17,7 +17,7 @@ use nalgebra::Vector2;
 use super::{ControlOutput, Controller, positive2, reaching_rate2, scale, torque_for};
 use crate::discrete::DiscreteModel;
 use crate::error::{Error, check};
-use crate::fractional::{GlOperator, MAX_MEMORY};
+use crate::fractional::{Fractional, FractionalKernel, MAX_MEMORY};
 use crate::leg::{LegParams, State};
 use crate::math::{exp_m1, powf, sgn, spow};
 
@@ -68,6 +68,12 @@ pub struct AfoftsmcParams {
     pub memory: usize,
     /// Step of the fractional term in the equivalent control.
     pub fractional_at: FractionalAt,
+    /// Kernel of the GL operator. [`FractionalKernel::Exact`] (default) is the paper's
+    /// sum, O(L) per step; [`FractionalKernel::Soe`] keeps the newest 32 samples exact and
+    /// compresses the older weights into about 4.6 exponentials per decade of `L`, O(1) in
+    /// `L` per step and within about 10⁻⁹ relative of the exact weights (needs
+    /// −2 < λ < 1). For long memories only: at the default `L = 100` it is not faster.
+    pub fractional_kernel: FractionalKernel,
 }
 
 impl Default for AfoftsmcParams {
@@ -84,6 +90,7 @@ impl Default for AfoftsmcParams {
             alpha: 0.5,
             memory: 100,
             fractional_at: FractionalAt::Next,
+            fractional_kernel: FractionalKernel::Exact,
         }
     }
 }
@@ -133,7 +140,7 @@ impl AfoftsmcParams {
 pub struct Afoftsmc {
     p: AfoftsmcParams,
     model: DiscreteModel,
-    gl: GlOperator<2>,
+    gl: Fractional<2>,
     /// True when the newest GL sample is a prediction awaiting its measured value.
     predicted: bool,
 }
@@ -144,7 +151,7 @@ impl Afoftsmc {
     pub fn new(p: AfoftsmcParams, nominal: LegParams, dt: f64) -> Result<Self, Error> {
         let model = DiscreteModel::new(nominal, dt)?;
         p.validate(dt)?;
-        let gl = GlOperator::new(p.lambda, p.memory, dt)?;
+        let gl = Fractional::new(p.fractional_kernel, p.lambda, p.memory, dt)?;
         Ok(Self {
             p,
             model,
@@ -159,7 +166,7 @@ impl Afoftsmc {
     }
 
     /// The GL operator (read-only), e.g. to inspect its weights.
-    pub fn fractional(&self) -> &GlOperator<2> {
+    pub fn fractional(&self) -> &Fractional<2> {
         &self.gl
     }
 
