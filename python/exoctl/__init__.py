@@ -20,6 +20,7 @@ from __future__ import annotations
 from exoctl import metrics, reference
 from exoctl._core import (
     ConfigError,
+    Controller,
     DivergenceError,
     ExoError,
     Leg,
@@ -39,6 +40,7 @@ from exoctl.simulation import Result, simulate
 
 __all__ = [
     "ConfigError",
+    "Controller",
     "DisturbanceSpec",
     "DivergenceError",
     "ExoError",

@@ -3,6 +3,7 @@
 Hand-written stub; checked with ``python -m mypy.stubtest exoctl._core``.
 """
 
+from collections.abc import Sequence
 from typing import final
 
 import numpy as np
@@ -10,6 +11,7 @@ from numpy.typing import ArrayLike, NDArray
 
 __all__ = [
     "ConfigError",
+    "Controller",
     "DivergenceError",
     "ExoError",
     "Leg",
@@ -88,6 +90,30 @@ class Leg:
     def gravity(self, q: ArrayLike) -> _Array: ...
     def potential(self, q: ArrayLike) -> float: ...
     def kinetic(self, q: ArrayLike, qd: ArrayLike) -> float: ...
+
+@final
+class Controller:
+    """A discrete sliding-mode controller stepped one control period per call."""
+
+    def __new__(
+        cls,
+        name: str,
+        params: dict[str, _ParamValue] | None = None,
+        leg: Leg | None = None,
+        dt: float = 0.001,
+    ) -> Controller: ...
+    def step(
+        self, x: Sequence[float], x_ref: Sequence[float], x_ref_next: Sequence[float]
+    ) -> tuple[tuple[float, float], tuple[float, float]]: ...
+    def reset(self) -> None: ...
+    @property
+    def name(self) -> str: ...
+    @property
+    def dt(self) -> float: ...
+    @property
+    def leg(self) -> Leg: ...
+    @property
+    def params(self) -> dict[str, _ParamValue]: ...
 
 def controller_defaults(name: str) -> dict[str, _ParamValue]: ...
 def check_controller(

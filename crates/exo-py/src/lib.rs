@@ -3,6 +3,7 @@
 //! Only wrappers live here: each function validates and converts its arguments, calls
 //! the core, and converts back. No controller or model math is written in this crate.
 
+mod controller;
 mod errors;
 mod leg;
 mod params;
@@ -15,6 +16,8 @@ use pyo3::prelude::*;
 mod _core {
     use super::*;
 
+    #[pymodule_export]
+    use crate::controller::PyController;
     #[pymodule_export]
     use crate::errors::{DivergenceError, ExoError};
     #[pymodule_export]

@@ -95,7 +95,15 @@ fn fractional_at_name(f: FractionalAt) -> &'static str {
 
 /// The defaults of controller `name` as a dict.
 pub fn defaults_dict<'py>(py: Python<'py>, name: &str) -> PyResult<Bound<'py, PyDict>> {
-    let mut cfg = default_config(py, name)?;
+    config_to_dict(py, &default_config(py, name)?)
+}
+
+/// Every parameter of `cfg` as a dict, in the form `config_from_dict` accepts.
+pub fn config_to_dict<'py>(
+    py: Python<'py>,
+    cfg: &ControllerConfig,
+) -> PyResult<Bound<'py, PyDict>> {
+    let mut cfg = cfg.clone();
     let d = PyDict::new(py);
     with_fields(&mut cfg, |fields| -> PyResult<()> {
         for (key, field) in fields {
