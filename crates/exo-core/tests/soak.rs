@@ -125,15 +125,14 @@ fn ring_buffer_does_not_drift_over_many_wraps() {
     }
     let w = gl_weights(lambda, memory).unwrap();
     let scale = h.powf(-lambda);
-    for c in 0..2 {
+    for (c, value) in v.iter().enumerate() {
         let direct: f64 = (0..=memory)
             .map(|j| w[j] * sample(steps - 1 - j)[c])
             .sum::<f64>()
             * scale;
         assert!(
-            (v[c] - direct).abs() <= 1e-12 * direct.abs().max(1e-9),
-            "{} vs {direct}",
-            v[c]
+            (value - direct).abs() <= 1e-12 * direct.abs().max(1e-9),
+            "{value} vs {direct}"
         );
     }
 }
