@@ -11,6 +11,7 @@
 //! - [`fractional`]: the Grünwald–Letnikov operator with finite memory (eqs. 11–14).
 //! - [`control`]: CSMC (49–50), FTSMC (51–52) and AFOFTSMC (15–21), allocation-free steps.
 //! - [`plant`]: the discrete model and a continuous RK4 plant; the paper's disturbance.
+//! - [`limits`]: actuator torque and rate limits, joint-range safe stop.
 //! - [`sim`]: the closed-loop runner.
 //!
 //! The crate is `no_std` + `alloc` with default features off, so the controllers can run
@@ -43,6 +44,7 @@ pub mod discrete;
 mod error;
 pub mod fractional;
 pub mod leg;
+pub mod limits;
 pub mod math;
 pub mod plant;
 pub mod sim;
@@ -59,6 +61,7 @@ pub mod prelude {
     pub use crate::discrete::{Affine, DiscreteModel, PAPER_DT};
     pub use crate::fractional::GlOperator;
     pub use crate::leg::{LegParams, LinkMass, State};
+    pub use crate::limits::{ActuatorLimits, JointRange, Limited};
     pub use crate::plant::{ContinuousPlant, Disturbance, Plant, PlantKind};
     pub use crate::sim::{Scenario, Trace, run, simulate};
 }
