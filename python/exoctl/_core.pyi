@@ -14,10 +14,12 @@ __all__ = [
     "Controller",
     "DivergenceError",
     "ExoError",
+    "JointLimitError",
     "Leg",
     "__version__",
     "check_controller",
     "controller_defaults",
+    "exoskeleton_limits",
     "simulate",
 ]
 
@@ -37,6 +39,15 @@ class DivergenceError(ExoError):
 
     step: int
     t: float
+    partial: dict[str, _Array]
+
+class JointLimitError(ExoError):
+    """A joint left its allowed range: the run stopped safely."""
+
+    step: int
+    t: float
+    joint: int
+    q: float
     partial: dict[str, _Array]
 
 @final
@@ -116,6 +127,7 @@ class Controller:
     def params(self) -> dict[str, _ParamValue]: ...
 
 def controller_defaults(name: str) -> dict[str, _ParamValue]: ...
+def exoskeleton_limits() -> dict[str, list[float]]: ...
 def check_controller(
     name: str, params: dict[str, _ParamValue] | None, dt: float = 0.001
 ) -> None: ...
@@ -134,4 +146,8 @@ def simulate(
     disturbance: str,
     amplitude: float,
     frequency: float,
+    max_torque: Sequence[float] | None = None,
+    max_rate: Sequence[float] | None = None,
+    joint_min: Sequence[float] | None = None,
+    joint_max: Sequence[float] | None = None,
 ) -> dict[str, _Array]: ...

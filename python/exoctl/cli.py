@@ -24,7 +24,8 @@ import argparse
 import io
 import json
 import sys
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
+from functools import partial
 from pathlib import Path
 
 import numpy as np
@@ -137,12 +138,25 @@ def _metrics_json(rows: Sequence[metrics.Row], scenario: Scenario) -> str:
     return json.dumps(doc, indent=2, allow_nan=False) + "\n"
 
 
+def write_timeseries(result: Result, label: str, out_dir: Path) -> list[Path]:
+    """Write one run's ``timeseries_<label>.csv`` to `out_dir` (created if missing).
+
+    Written as soon as a run finishes, so an interrupted command keeps the runs it
+    completed. Atomic: the file is complete or absent.
+    """
+    out_dir.mkdir(parents=True, exist_ok=True)
+    path = out_dir / f"timeseries_{label}.csv"
+    atomic_write(path, _timeseries_csv(result))
+    return [path]
+
+
 def write_outputs(
     results: Mapping[str, Result],
     out_dir: Path,
     scenario_toml: str,
 ) -> list[Path]:
-    """Write figures, metrics, time series and the scenario file to `out_dir`.
+    """Write figures, metrics and the scenario file to `out_dir` (time series: see
+    :func:`write_timeseries`).
 
     Parameters
     ----------
@@ -174,8 +188,6 @@ def write_outputs(
         "metrics.json": _metrics_json(rows, first.scenario),
         "scenario.toml": scenario_toml,
     }
-    for label, result in results.items():
-        files[f"timeseries_{label}.csv"] = _timeseries_csv(result)
     written = []
     for name, text in files.items():
         atomic_write(out_dir / name, text)
@@ -186,7 +198,11 @@ def write_outputs(
 
 def _cmd_paper(args: argparse.Namespace) -> int:
     base = Scenario.paper().replace(plant=args.plant)
-    results = {name: _run_one(base.replace(controller=name)) for name in CONTROLLERS}
+    results: dict[str, Result] = {}
+    written: list[Path] = []
+    for name in CONTROLLERS:
+        results[name] = _run_one(base.replace(controller=name))
+        written += _write(partial(write_timeseries, results[name], name, args.out))
     rows = metrics.table(results)
     print(paper.format_comparison(rows, note=f"plant={base.plant}, N={base.n_steps}"))
     print()
@@ -197,7 +213,7 @@ def _cmd_paper(args: argparse.Namespace) -> int:
         + "\n"
         + base.to_toml()
     )
-    written = _write(results, args.out, toml)
+    written += _write(lambda: write_outputs(results, args.out, toml))
     print(f"\nwrote {len(written)} files to {args.out}")
     return EXIT_OK
 
@@ -208,16 +224,17 @@ def _cmd_run(args: argparse.Namespace) -> int:
     rows = metrics.table({scenario.controller: result})
     print(metrics.format_table(rows))
     out = args.out if args.out is not None else Path("out") / args.scenario.stem
-    written = _write({scenario.controller: result}, out, scenario.to_toml())
+    written = _write(partial(write_timeseries, result, scenario.controller, out))
+    written += _write(lambda: write_outputs({scenario.controller: result}, out, scenario.to_toml()))
     print(f"\nwrote {len(written)} files to {out}")
     return EXIT_OK
 
 
-def _write(results: Mapping[str, Result], out: Path, toml: str) -> list[Path]:
+def _write(write: Callable[[], list[Path]]) -> list[Path]:
     try:
-        return write_outputs(results, out, toml)
+        return write()
     except OSError as exc:
-        where = exc.filename or out
+        where = exc.filename or "the output directory"
         raise _FailureError(
             f"cannot write {where}: {exc.strerror or exc}", EXIT_WRITE_ERROR
         ) from None

@@ -587,6 +587,91 @@ class DisturbanceSpec:
         return _prefixed(f"[{where}]", lambda: cls(**table))
 
 
+# --------------------------------------------------------------------------- limits
+
+
+@dataclass(frozen=True)
+class LimitsSpec:
+    """Safety limits of a run; every field ``None`` (the default) means no limit.
+
+    Actuator limits saturate the controller's torque (the recorded torque is what the
+    motors deliver); a joint range stops the run with :class:`exoctl.JointLimitError`
+    when a joint leaves it. The paper has no limits, so :meth:`Scenario.paper` has none.
+
+    Attributes
+    ----------
+    max_torque : tuple of 2 floats or None
+        Largest ``|tau|`` per joint (hip, knee), N·m, > 0.
+    max_rate : tuple of 2 floats or None
+        Largest ``|tau(k) - tau(k-1)| / dt`` per joint, N·m/s, > 0.
+    joint_min, joint_max : tuple of 2 floats or None
+        Joint range (hip, knee) in rad, knee flexion negative; both or neither.
+    """
+
+    max_torque: tuple[float, float] | None = None
+    max_rate: tuple[float, float] | None = None
+    joint_min: tuple[float, float] | None = None
+    joint_max: tuple[float, float] | None = None
+
+    def __post_init__(self) -> None:
+        for name in ("max_torque", "max_rate", "joint_min", "joint_max"):
+            value = getattr(self, name)
+            if value is None:
+                continue
+            positive = name.startswith("max_")
+            checked = v.real_vector(f"LimitsSpec.{name}", value, 2, positive=positive)
+            object.__setattr__(self, name, checked)
+        if (self.joint_min is None) != (self.joint_max is None):
+            raise config_error("LimitsSpec.joint_min and joint_max must be given together")
+        if self.joint_min is not None and self.joint_max is not None:
+            for lo, hi in zip(self.joint_min, self.joint_max, strict=True):
+                if not lo < hi:
+                    raise config_error(
+                        f"LimitsSpec.joint_min {self.joint_min} must be below joint_max "
+                        f"{self.joint_max} at both joints"
+                    )
+
+    @classmethod
+    def exoskeleton(cls) -> LimitsSpec:
+        """The documented exoskeleton profile (``docs/reliability.md``), from the core."""
+        from exoctl import _core
+
+        d = _core.exoskeleton_limits()
+
+        def pair(key: str) -> tuple[float, float]:
+            return (d[key][0], d[key][1])
+
+        return cls(
+            max_torque=pair("max_torque"),
+            max_rate=pair("max_rate"),
+            joint_min=pair("joint_min"),
+            joint_max=pair("joint_max"),
+        )
+
+    @property
+    def is_none(self) -> bool:
+        """True when no limit is set."""
+        return all(getattr(self, k) is None for k in _field_names(type(self)))
+
+    def to_core(self) -> dict[str, list[float] | None]:
+        """Keyword arguments for ``exoctl._core.simulate``."""
+        return {
+            k: None if getattr(self, k) is None else list(getattr(self, k))
+            for k in _field_names(type(self))
+        }
+
+    def to_dict(self) -> dict[str, Any]:
+        """Return the ``[limits]`` TOML table (unset limits left out)."""
+        return {k: list(val) for k, val in self.to_core().items() if val is not None}
+
+    @classmethod
+    def from_dict(cls, table: Mapping[str, Any], where: str = "limits") -> LimitsSpec:
+        """Build from a TOML table, rejecting unknown keys (missing keys: no limit)."""
+        table = _table(table, where)
+        _check_keys(table, _field_names(cls), where)
+        return _prefixed(f"[{where}]", lambda: cls(**table))
+
+
 # --------------------------------------------------------------------------- scenario
 
 
@@ -623,6 +708,8 @@ class Scenario:
         Control period ``T`` in s (> 0).
     duration : float
         Run length in s; must be a whole number of steps, ``N = duration / dt``.
+    limits : LimitsSpec
+        Actuator and joint limits; none by default (the paper has none).
 
     Raises
     ------
@@ -646,6 +733,7 @@ class Scenario:
     )
     dt: float = 0.001
     duration: float = 3.0
+    limits: LimitsSpec = field(default_factory=LimitsSpec)
 
     _SCALARS: ClassVar[tuple[str, ...]] = (
         "controller",
@@ -666,6 +754,7 @@ class Scenario:
             ("leg", LegSpec),
             ("reference", ReferenceSpec),
             ("disturbance", DisturbanceSpec),
+            ("limits", LimitsSpec),
         ):
             value = getattr(self, name)
             if not isinstance(value, cls):
@@ -831,6 +920,8 @@ class Scenario:
             out["true_leg"] = self.true_leg.to_dict()
         out["reference"] = self.reference.to_dict()
         out["disturbance"] = self.disturbance.to_dict()
+        if not self.limits.is_none:
+            out["limits"] = self.limits.to_dict()
         return out
 
     @classmethod
@@ -873,6 +964,7 @@ class Scenario:
             "true_leg",
             "reference",
             "disturbance",
+            "limits",
         )
         _check_keys(data, allowed, "")
         kwargs: dict[str, Any] = {k: data[k] for k in cls._SCALARS if k in data}
@@ -886,6 +978,8 @@ class Scenario:
             kwargs["reference"] = ReferenceSpec.from_dict(data["reference"], "reference", base_dir)
         if "disturbance" in data:
             kwargs["disturbance"] = DisturbanceSpec.from_dict(data["disturbance"], "disturbance")
+        if "limits" in data:
+            kwargs["limits"] = LimitsSpec.from_dict(data["limits"], "limits")
         return cls(**kwargs)
 
     def to_toml(self) -> str:

@@ -189,6 +189,7 @@ def simulate(scenario: Scenario) -> Result:
             disturbance=scenario.disturbance.kind,
             amplitude=scenario.disturbance.amplitude,
             frequency=scenario.disturbance.frequency,
+            **scenario.limits.to_core(),
         )
     except _core.ConfigError as exc:
         # The core checks the controller parameters' ranges; say which controller.

@@ -34,6 +34,17 @@ pub enum Error {
         /// Time of that step in seconds.
         t: f64,
     },
+    /// A joint left its allowed range: the run stopped safely (see `limits::JointRange`).
+    JointLimit {
+        /// Index of the first step whose state is outside the range.
+        step: usize,
+        /// Time of that step in seconds.
+        t: f64,
+        /// 0 for the hip, 1 for the knee.
+        joint: usize,
+        /// The joint angle, rad.
+        q: f64,
+    },
 }
 
 impl fmt::Display for Error {
@@ -55,6 +66,11 @@ impl fmt::Display for Error {
             Error::Diverged { step, t } => write!(
                 f,
                 "simulation diverged at step {step} (t = {t} s): state, torque or sliding variable not finite"
+            ),
+            Error::JointLimit { step, t, joint, q } => write!(
+                f,
+                "safe stop at step {step} (t = {t} s): {} angle {q} rad is outside its allowed range",
+                if *joint == 0 { "hip" } else { "knee" }
             ),
         }
     }

@@ -63,5 +63,5 @@ pub mod prelude {
     pub use crate::leg::{LegParams, LinkMass, State};
     pub use crate::limits::{ActuatorLimits, JointRange, Limited};
     pub use crate::plant::{ContinuousPlant, Disturbance, Plant, PlantKind};
-    pub use crate::sim::{Scenario, Trace, run, simulate};
+    pub use crate::sim::{Safety, Scenario, Trace, run, run_guarded, simulate, simulate_with};
 }

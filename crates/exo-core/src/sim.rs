@@ -9,6 +9,7 @@ use nalgebra::Vector2;
 use crate::control::{Controller, ControllerConfig};
 use crate::error::{Error, check};
 use crate::leg::{LegParams, State};
+use crate::limits::{ActuatorLimits, JointRange, Limited};
 use crate::plant::{Disturbance, Plant, PlantKind};
 
 /// Everything a run needs except the reference samples.
@@ -28,6 +29,32 @@ pub struct Scenario {
     pub x0: State,
     /// Sampling period T, s.
     pub dt: f64,
+}
+
+/// Safety limits of a run; [`Safety::NONE`] (the default) for the paper reproduction.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct Safety {
+    /// Torque and torque-rate saturation of the motors.
+    pub actuator: ActuatorLimits,
+    /// Joint range whose violation stops the run with [`Error::JointLimit`].
+    pub joint_range: Option<JointRange>,
+}
+
+impl Safety {
+    /// No limits at all.
+    pub const NONE: Self = Self {
+        actuator: ActuatorLimits::NONE,
+        joint_range: None,
+    };
+
+    /// # Errors
+    /// Invalid actuator limits or joint range.
+    pub fn validate(&self) -> Result<(), Error> {
+        self.actuator.validate()?;
+        self.joint_range
+            .as_ref()
+            .map_or(Ok(()), JointRange::validate)
+    }
 }
 
 /// Time series of a run, one sample per control step, time on the last axis.
@@ -162,6 +189,25 @@ pub fn run<C: Controller>(
     dt: f64,
     out: &mut Trace,
 ) -> Result<(), Error> {
+    run_guarded(controller, plant, reference, disturbance, x0, dt, None, out)
+}
+
+/// [`run`] with a joint-range safe stop: the run ends with [`Error::JointLimit`] at the
+/// first step whose state has a joint outside `range` (`out` keeps every step before).
+///
+/// # Errors
+/// As [`run`], plus [`Error::JointLimit`].
+#[allow(clippy::too_many_arguments)]
+pub fn run_guarded<C: Controller>(
+    controller: &mut C,
+    plant: &Plant,
+    reference: &[State],
+    disturbance: &Disturbance,
+    x0: State,
+    dt: f64,
+    range: Option<&JointRange>,
+    out: &mut Trace,
+) -> Result<(), Error> {
     let steps = reference.len().saturating_sub(1);
     if steps == 0 {
         return Err(Error::InvalidLength {
@@ -182,6 +228,19 @@ pub fn run<C: Controller>(
     if !x.is_finite() {
         return Err(Error::Diverged { step: 0, t: 0.0 });
     }
+    let out_of_range = |x: &State, step: usize| {
+        range
+            .and_then(|r| r.violation(&x.q))
+            .map(|joint| Error::JointLimit {
+                step,
+                t: step as f64 * dt,
+                joint,
+                q: x.q[joint],
+            })
+    };
+    if let Some(e) = out_of_range(&x, 0) {
+        return Err(e);
+    }
     for k in 0..steps {
         let t = k as f64 * dt;
         let c = controller.step(&x, &reference[k], &reference[k + 1]);
@@ -197,6 +256,9 @@ pub fn run<C: Controller>(
                 t: (k + 1) as f64 * dt,
             });
         }
+        if let Some(e) = out_of_range(&x, k + 1) {
+            return Err(e);
+        }
     }
     Ok(())
 }
@@ -207,6 +269,21 @@ pub fn run<C: Controller>(
 /// Any validation error of the scenario's parts, a non-finite reference sample, or the
 /// errors of [`run`].
 pub fn simulate(scenario: &Scenario, reference: &[State], out: &mut Trace) -> Result<(), Error> {
+    simulate_with(scenario, &Safety::NONE, reference, out)
+}
+
+/// [`simulate`] under safety limits: actuator saturation wraps the controller (so the
+/// recorded torque is what the motors deliver) and the joint range stops the run.
+///
+/// # Errors
+/// As [`simulate`], invalid limits, and [`Error::JointLimit`].
+pub fn simulate_with(
+    scenario: &Scenario,
+    safety: &Safety,
+    reference: &[State],
+    out: &mut Trace,
+) -> Result<(), Error> {
+    safety.validate()?;
     check::positive("dt", scenario.dt)?;
     scenario.disturbance.validate()?;
     for (name, v) in [("x0", scenario.x0)] {
@@ -219,17 +296,18 @@ pub fn simulate(scenario: &Scenario, reference: &[State], out: &mut Trace) -> Re
             check::finite("reference", c)?;
         }
     }
-    let mut controller = scenario.controller.build(scenario.nominal, scenario.dt)?;
+    let controller = scenario.controller.build(scenario.nominal, scenario.dt)?;
     let plant = Plant::new(scenario.plant, scenario.true_leg, scenario.dt)?;
-    run(
-        &mut controller,
-        &plant,
-        reference,
-        &scenario.disturbance,
-        scenario.x0,
-        scenario.dt,
-        out,
-    )
+    let range = safety.joint_range.as_ref();
+    let (d, x0, dt) = (&scenario.disturbance, scenario.x0, scenario.dt);
+    if safety.actuator.is_none() {
+        // No wrapper at all: the paper reproduction runs the bare controller.
+        let mut c = controller;
+        run_guarded(&mut c, &plant, reference, d, x0, dt, range, out)
+    } else {
+        let mut c = Limited::new(controller, safety.actuator, dt)?;
+        run_guarded(&mut c, &plant, reference, d, x0, dt, range, out)
+    }
 }
 
 #[cfg(test)]

@@ -22,6 +22,13 @@ pyo3::create_exception!(
     "A run produced a non-finite state or torque. Attributes: step, t, partial."
 );
 
+pyo3::create_exception!(
+    exoctl._core,
+    JointLimitError,
+    ExoError,
+    "A joint left its allowed range and the run stopped safely. Attributes: step, t, joint, q, partial."
+);
+
 static CONFIG_ERROR: PyOnceLock<Py<PyType>> = PyOnceLock::new();
 
 /// The `ConfigError(ExoError, ValueError)` class, created once per interpreter.
@@ -67,17 +74,47 @@ impl From<exo_core::Error> for PyExoError {
 
 impl From<PyExoError> for PyErr {
     fn from(e: PyExoError) -> Self {
-        Python::attach(|py| match e.0 {
-            exo_core::Error::Diverged { step, t } => {
-                divergence_error(py, &e.0.to_string(), step, t, None)
+        // Runs that end early carry partial results where the caller has them (see
+        // `stop_error`); here there are none, and every other error is a bad input.
+        Python::attach(|py| stop_error(py, &e.0, None))
+    }
+}
+
+/// The error for a run that ended early (`Diverged` or `JointLimit`), with its partial
+/// results; any other error maps as usual.
+pub fn stop_error(
+    py: Python<'_>,
+    e: &exo_core::Error,
+    partial: Option<Bound<'_, PyDict>>,
+) -> PyErr {
+    match *e {
+        exo_core::Error::Diverged { step, t } => {
+            divergence_error(py, &e.to_string(), step, t, partial)
+        }
+        exo_core::Error::JointLimit { step, t, joint, q } => {
+            let err = JointLimitError::new_err(e.to_string());
+            let value = err.value(py);
+            let set = || -> PyResult<()> {
+                value.setattr("step", step)?;
+                value.setattr("t", t)?;
+                value.setattr("joint", joint)?;
+                value.setattr("q", q)?;
+                match partial {
+                    Some(p) => value.setattr("partial", p),
+                    None => value.setattr("partial", py.None()),
+                }
+            };
+            match set() {
+                Ok(()) => err,
+                Err(e) => e,
             }
-            ref other => config_error(py, other.to_string()),
-        })
+        }
+        _ => config_error(py, e.to_string()),
     }
 }
 
 /// A `DivergenceError` carrying the step, time and the partial results.
-pub fn divergence_error(
+fn divergence_error(
     py: Python<'_>,
     msg: &str,
     step: usize,

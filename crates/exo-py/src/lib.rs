@@ -19,11 +19,11 @@ mod _core {
     #[pymodule_export]
     use crate::controller::PyController;
     #[pymodule_export]
-    use crate::errors::{DivergenceError, ExoError};
+    use crate::errors::{DivergenceError, ExoError, JointLimitError};
     #[pymodule_export]
     use crate::leg::PyLeg;
     #[pymodule_export]
-    use crate::sim::{check_controller, controller_defaults, simulate};
+    use crate::sim::{check_controller, controller_defaults, exoskeleton_limits, simulate};
 
     #[pymodule_init]
     fn init(m: &Bound<'_, PyModule>) -> PyResult<()> {

@@ -6,9 +6,21 @@ use numpy::{IntoPyArray, PyReadonlyArray1, PyReadonlyArray2};
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 
-use crate::errors::{PyExoError, config_error, divergence_error};
+use crate::errors::{PyExoError, config_error, stop_error};
 use crate::leg::PyLeg;
 use crate::params::{config_from_dict, defaults_dict};
+
+/// The documented exoskeleton safety profile: actuator limits and joint range.
+#[pyfunction]
+pub fn exoskeleton_limits(py: Python<'_>) -> PyResult<Bound<'_, PyDict>> {
+    let (a, r) = (ActuatorLimits::EXOSKELETON, JointRange::EXOSKELETON);
+    let d = PyDict::new(py);
+    d.set_item("max_torque", a.max_torque.to_vec())?;
+    d.set_item("max_rate", a.max_rate.to_vec())?;
+    d.set_item("joint_min", r.min.to_vec())?;
+    d.set_item("joint_max", r.max.to_vec())?;
+    Ok(d)
+}
 
 /// The default parameters of controller `name` (`csmc`, `ftsmc`, `afoftsmc`).
 #[pyfunction]
@@ -112,7 +124,7 @@ fn trace_to_dict<'py>(py: Python<'py>, mut tr: Trace) -> PyResult<Bound<'py, PyD
 
 /// Runs one closed-loop simulation entirely in Rust, with the GIL released.
 #[pyfunction]
-#[pyo3(signature = (*, leg, true_leg, controller, params, plant, substeps, q_ref, qd_ref, x0, dt, disturbance, amplitude, frequency))]
+#[pyo3(signature = (*, leg, true_leg, controller, params, plant, substeps, q_ref, qd_ref, x0, dt, disturbance, amplitude, frequency, max_torque = None, max_rate = None, joint_min = None, joint_max = None))]
 #[allow(clippy::too_many_arguments)]
 pub fn simulate<'py>(
     py: Python<'py>,
@@ -129,7 +141,28 @@ pub fn simulate<'py>(
     disturbance: &str,
     amplitude: f64,
     frequency: f64,
+    max_torque: Option<[f64; 2]>,
+    max_rate: Option<[f64; 2]>,
+    joint_min: Option<[f64; 2]>,
+    joint_max: Option<[f64; 2]>,
 ) -> PyResult<Bound<'py, PyDict>> {
+    let joint_range = match (joint_min, joint_max) {
+        (Some(min), Some(max)) => Some(JointRange { min, max }),
+        (None, None) => None,
+        _ => {
+            return Err(config_error(
+                py,
+                "joint_min and joint_max must be given together (or neither)",
+            ));
+        }
+    };
+    let safety = Safety {
+        actuator: ActuatorLimits {
+            max_torque: max_torque.unwrap_or([f64::INFINITY; 2]),
+            max_rate: max_rate.unwrap_or([f64::INFINITY; 2]),
+        },
+        joint_range,
+    };
     let x0 = x0.as_array();
     let x0: [f64; 4] = match x0.as_slice().map(<[f64; 4]>::try_from) {
         Some(Ok(a)) => a,
@@ -156,14 +189,14 @@ pub fn simulate<'py>(
     let steps = reference.len().saturating_sub(1);
     let (trace, outcome) = py.detach(move || {
         let mut trace = Trace::new(steps);
-        let outcome = exo_core::sim::simulate(&scenario, &reference, &mut trace);
+        let outcome = exo_core::sim::simulate_with(&scenario, &safety, &reference, &mut trace);
         (trace, outcome)
     });
     match outcome {
         Ok(()) => trace_to_dict(py, trace),
-        Err(e @ exo_core::Error::Diverged { step, t }) => {
+        Err(e @ (exo_core::Error::Diverged { .. } | exo_core::Error::JointLimit { .. })) => {
             let partial = trace_to_dict(py, trace)?;
-            Err(divergence_error(py, &e.to_string(), step, t, Some(partial)))
+            Err(stop_error(py, &e, Some(partial)))
         }
         Err(e) => Err(PyExoError(e).into()),
     }

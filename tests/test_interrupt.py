@@ -1,0 +1,29 @@
+"""Ctrl-C during `exoctl paper` keeps the finished runs and leaves no partial file."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+
+from exoctl import cli
+from exoctl.scenario import CONTROLLERS
+
+
+def test_interrupt_keeps_finished_runs(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    real = cli._run_one
+    calls: list[str] = []
+
+    def interrupted_second_run(scenario):  # type: ignore[no-untyped-def]
+        calls.append(scenario.controller)
+        if len(calls) == 2:
+            raise KeyboardInterrupt
+        return real(scenario)
+
+    monkeypatch.setattr(cli, "_run_one", interrupted_second_run)
+    out = tmp_path / "paper"
+    assert cli.main(["paper", "--out", str(out)]) == cli.EXIT_INTERRUPTED
+    files = sorted(p.name for p in out.iterdir())
+    assert files == [f"timeseries_{CONTROLLERS[0]}.csv"]
+    text = (out / files[0]).read_text(encoding="utf-8")
+    assert len(text.splitlines()) == 3001  # header + every step of the finished run
