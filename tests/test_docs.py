@@ -19,3 +19,18 @@ def test_readme_table_is_what_exoctl_paper_prints(tmp_path) -> None:
     readme = (REPO / "README.md").read_text(encoding="utf-8")
     assert table.count("\n") == 8, table
     assert table in readme, "README's Table 1 block is stale: rerun `exoctl paper`"
+
+
+def test_reliability_tables_are_what_the_script_prints() -> None:
+    proc = subprocess.run(
+        [sys.executable, str(REPO / "scripts" / "bad_inputs.py")],
+        capture_output=True,
+        text=True,
+        check=True,
+        cwd=REPO,
+    )
+    doc = (REPO / "docs" / "reliability.md").read_text(encoding="utf-8")
+    tables = proc.stdout.strip().split("\n\n")
+    assert len(tables) == 2
+    for table in tables:
+        assert table in doc, "docs/reliability.md is stale: rerun scripts/bad_inputs.py"

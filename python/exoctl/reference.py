@@ -149,7 +149,7 @@ def _check_samples(t: ArrayLike, q: ArrayLike, source: str) -> tuple[Array, Arra
         i = int(bad[0])
         raise config_error(
             f"{source}: time must be strictly increasing; sample {i + 1} "
-            f"(t = {t_arr[i + 1]!r}) does not follow sample {i} (t = {t_arr[i]!r})"
+            f"(t = {float(t_arr[i + 1])!r}) does not follow sample {i} (t = {float(t_arr[i])!r})"
         )
     if not np.all(np.isfinite(q_arr)):
         j, i = (int(v) for v in np.argwhere(~np.isfinite(q_arr))[0])
