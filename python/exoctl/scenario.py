@@ -809,6 +809,10 @@ class Scenario:
                 out[key] = value
             elif isinstance(default, int) and not isinstance(default, bool):
                 out[key] = v.integer(name, value)
+            elif isinstance(value, str):
+                # A number given in another spelling, e.g. beta = "3/5" (the paper's odd
+                # ratio q/p); the core parses and judges it below.
+                out[key] = value
             else:
                 out[key] = v.real(name, value)
         # Ranges are the core's to judge (one rule for every front end); checking here

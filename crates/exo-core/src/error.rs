@@ -27,6 +27,15 @@ pub enum Error {
         /// The length required, in words.
         expected: &'static str,
     },
+    /// A matrix the controllers invert is too ill-conditioned to invert reliably.
+    IllConditioned {
+        /// Which matrix.
+        what: &'static str,
+        /// Its (worst-case) condition number.
+        cond: f64,
+        /// The largest accepted.
+        max: f64,
+    },
     /// The run produced a non-finite state, torque or sliding variable.
     Diverged {
         /// Index of the first step whose output is not finite.
@@ -63,6 +72,10 @@ impl fmt::Display for Error {
                 len,
                 expected,
             } => write!(f, "invalid length of `{name}`: {len}, expected {expected}"),
+            Error::IllConditioned { what, cond, max } => write!(
+                f,
+                "ill-conditioned {what}: condition number {cond:e} exceeds {max:e}; check the segment masses and inertias"
+            ),
             Error::Diverged { step, t } => write!(
                 f,
                 "simulation diverged at step {step} (t = {t} s): state, torque or sliding variable not finite"

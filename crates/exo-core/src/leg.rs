@@ -15,6 +15,12 @@ use nalgebra::{Matrix2, Vector2};
 use crate::error::{Error, check};
 use crate::math::{cos, sin};
 
+/// Largest accepted condition number of the inertia matrix. The controllers solve with
+/// `C1 b = T M⁻¹` at every step; beyond ~1e8 a solve loses half the double-precision
+/// digits, which only absurd parameter sets (e.g. a shank of a milligram) reach — a
+/// human leg is near 30.
+pub const MAX_MASS_MATRIX_CONDITION: f64 = 1e8;
+
 /// Standard gravity in m/s², the default for every leg.
 pub const STANDARD_GRAVITY: f64 = 9.81;
 
@@ -150,7 +156,33 @@ impl LegParams {
         check::non_negative("g", self.g)?;
         check::in_range("lc1", self.lc1, 0.0, self.l1, "0 < lc1 <= l1")?;
         check::in_range("lc2", self.lc2, 0.0, self.l2, "0 < lc2 <= l2")?;
+        let cond = self.worst_mass_matrix_condition();
+        if cond.is_nan() || cond > MAX_MASS_MATRIX_CONDITION {
+            return Err(Error::IllConditioned {
+                what: "mass matrix M(q) (and with it C1*b = T*M^-1)",
+                cond,
+                max: MAX_MASS_MATRIX_CONDITION,
+            });
+        }
         Ok(())
+    }
+
+    /// The largest 2-norm condition number of `M(q)` over all postures.
+    ///
+    /// `M` depends on `q2` only, through `c = cos q2`. The 2×2 condition number grows with
+    /// `tr²/det`, whose numerator is convex and denominator concave and positive in `c`:
+    /// the ratio is quasi-convex, so its maximum over `c ∈ [−1, 1]` is at `c = ±1`.
+    pub fn worst_mass_matrix_condition(&self) -> f64 {
+        [1.0, -1.0]
+            .iter()
+            .map(|&c| {
+                let m = self.mass_matrix_from_cos(c);
+                let (tr, det) = (m.trace(), m.determinant());
+                let disc = crate::math::sqrt((0.25 * tr * tr - det).max(0.0));
+                let (hi, lo) = (0.5 * tr + disc, 0.5 * tr - disc);
+                if lo > 0.0 { hi / lo } else { f64::INFINITY }
+            })
+            .fold(0.0, f64::max)
     }
 
     /// A leg from body mass (kg) and height (m) by Winter's anthropometric table.
@@ -381,6 +413,14 @@ mod tests {
             p.with_exo(LinkMass { mass: -1.0, ..link }, LinkMass::default())
                 .is_err()
         );
+    }
+
+    #[test]
+    fn rejects_ill_conditioned_leg() {
+        let p = leg();
+        assert!(p.worst_mass_matrix_condition() < 100.0);
+        let e = LegParams::new(p.m1, 1e-9, p.l1, p.l2, p.lc1, p.lc2, p.i1, 1e-12, 9.81);
+        assert!(matches!(e, Err(Error::IllConditioned { .. })), "{e:?}");
     }
 
     #[test]

@@ -23,6 +23,10 @@ mod backend {
     pub fn powf(x: f64, a: f64) -> f64 {
         x.powf(a)
     }
+    #[inline]
+    pub fn sqrt(x: f64) -> f64 {
+        x.sqrt()
+    }
 }
 
 #[cfg(not(feature = "std"))]
@@ -44,9 +48,13 @@ mod backend {
     pub fn powf(x: f64, a: f64) -> f64 {
         libm::pow(x, a)
     }
+    #[inline]
+    pub fn sqrt(x: f64) -> f64 {
+        libm::sqrt(x)
+    }
 }
 
-pub use backend::{cos, exp_m1, powf, sin};
+pub use backend::{cos, exp_m1, powf, sin, sqrt};
 
 /// Sign function with `sgn(0) = 0`, as the paper's formulas use it.
 ///

@@ -8,11 +8,13 @@ use exo_core::prelude::*;
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 
-use crate::errors::config_error;
+use crate::errors::{PyExoError, config_error};
 
 /// A mutable reference to one parameter field, typed by how Python spells it.
 enum Field<'a> {
     Scalar(&'a mut f64),
+    /// A number, or the paper's odd-integer ratio as a string `"q/p"`.
+    OddRatio(&'a mut f64),
     PerJoint(&'a mut [f64; 2]),
     Count(&'a mut usize),
     FtsmcLaw(&'a mut FtsmcLaw),
@@ -43,7 +45,7 @@ fn afoftsmc_fields(p: &mut AfoftsmcParams) -> Vec<(&'static str, Field<'_>)> {
         ("c1", Field::PerJoint(&mut p.c1)),
         ("c2", Field::PerJoint(&mut p.c2)),
         ("lambda", Field::Scalar(&mut p.lambda)),
-        ("beta", Field::Scalar(&mut p.beta)),
+        ("beta", Field::OddRatio(&mut p.beta)),
         ("eps", Field::Scalar(&mut p.eps)),
         ("m", Field::Scalar(&mut p.m)),
         ("delta", Field::Scalar(&mut p.delta)),
@@ -108,7 +110,7 @@ pub fn config_to_dict<'py>(
     with_fields(&mut cfg, |fields| -> PyResult<()> {
         for (key, field) in fields {
             match field {
-                Field::Scalar(v) => d.set_item(key, *v)?,
+                Field::Scalar(v) | Field::OddRatio(v) => d.set_item(key, *v)?,
                 Field::PerJoint(v) => d.set_item(key, v.to_vec())?,
                 Field::Count(v) => d.set_item(key, *v)?,
                 Field::FtsmcLaw(v) => d.set_item(key, law_name(*v))?,
@@ -136,6 +138,21 @@ fn set_field(py: Python<'_>, key: &str, field: Field<'_>, v: &Bound<'_, PyAny>) 
     let wrong = |what: &str| config_error(py, format!("parameter `{key}` must be {what}, got {v}"));
     match field {
         Field::Scalar(slot) => *slot = v.extract::<f64>().map_err(|_| wrong("a number"))?,
+        Field::OddRatio(slot) => {
+            *slot = match v.extract::<f64>() {
+                Ok(x) => x,
+                Err(_) => {
+                    let text: String = v
+                        .extract()
+                        .map_err(|_| wrong("a number or a ratio \"q/p\" of odd integers"))?;
+                    let (q, p) = text
+                        .split_once('/')
+                        .and_then(|(q, p)| Some((q.trim().parse().ok()?, p.trim().parse().ok()?)))
+                        .ok_or_else(|| wrong("a number or a ratio \"q/p\" of odd integers"))?;
+                    AfoftsmcParams::beta_from_odd_ratio(q, p).map_err(PyExoError)?
+                }
+            }
+        }
         Field::PerJoint(slot) => *slot = extract_per_joint(py, key, v)?,
         Field::Count(slot) => {
             // Reject floats like 100.5 instead of truncating them silently.
