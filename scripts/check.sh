@@ -11,6 +11,7 @@ cargo fmt --all --check
 cargo clippy --workspace --all-targets --locked -- -D warnings
 # exo-core must build for firmware: no std, only alloc and libm.
 cargo build --locked -p exo-core --no-default-features
+cargo test --locked -p exo-core --no-default-features
 cargo test --workspace --locked
 
 ruff check python tests scripts

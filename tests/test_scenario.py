@@ -53,7 +53,7 @@ def test_paper_scenario_names_the_section_4_setup() -> None:
     assert sc.controller == "afoftsmc" and dict(sc.params) == {}
     assert (sc.leg.body_mass, sc.leg.height, sc.leg.params, sc.leg.exo) == (72.6, 1.814, None, None)
     assert sc.true_leg is None and sc.plant_leg is sc.leg
-    assert (sc.plant, sc.substeps) == ("continuous", 1)
+    assert (sc.plant, sc.substeps) == ("continuous", 2)
     assert sc.reference == ReferenceSpec(None, DEFAULT_HARMONICS, None, True)
     assert sc.disturbance == DisturbanceSpec("paper", 5.0, 1.0)
     assert sc.initial_error == (0.0, 0.0529, 0.0, 0.0)

@@ -10,6 +10,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 __all__ = [
+    "DEFAULT_SUBSTEPS",
     "ConfigError",
     "Controller",
     "DivergenceError",
@@ -20,10 +21,12 @@ __all__ = [
     "check_controller",
     "controller_defaults",
     "exoskeleton_limits",
+    "integrate",
     "simulate",
 ]
 
 __version__: str
+DEFAULT_SUBSTEPS: int
 
 _Array = NDArray[np.float64]
 _ParamValue = float | list[float] | int | str
@@ -128,6 +131,15 @@ class Controller:
 
 def controller_defaults(name: str) -> dict[str, _ParamValue]: ...
 def exoskeleton_limits() -> dict[str, list[float]]: ...
+def integrate(
+    *,
+    leg: Leg,
+    x0: Sequence[float],
+    tau: _Array,
+    dt: float,
+    plant: str = "continuous",
+    substeps: int = 2,
+) -> dict[str, _Array]: ...
 def check_controller(
     name: str, params: dict[str, _ParamValue] | None, dt: float = 0.001
 ) -> None: ...

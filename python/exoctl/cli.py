@@ -204,16 +204,17 @@ def _cmd_paper(args: argparse.Namespace) -> int:
         results[name] = _run_one(base.replace(controller=name))
         written += _write(partial(write_timeseries, results[name], name, args.out))
     rows = metrics.table(results)
-    print(paper.format_comparison(rows, note=f"plant={base.plant}, N={base.n_steps}"))
-    print()
-    print(metrics.format_table(rows))
     toml = (
         f"# `exoctl paper --plant {base.plant}` ran this scenario with controller = "
         + ", ".join(f'"{c}"' for c in CONTROLLERS)
         + "\n"
         + base.to_toml()
     )
+    # Files first: a reader that stops early (`exoctl paper | head`) loses no output.
     written += _write(lambda: write_outputs(results, args.out, toml))
+    print(paper.format_comparison(rows, note=f"plant={base.plant}, N={base.n_steps}"))
+    print()
+    print(metrics.format_table(rows))
     print(f"\nwrote {len(written)} files to {args.out}")
     return EXIT_OK
 
@@ -222,10 +223,10 @@ def _cmd_run(args: argparse.Namespace) -> int:
     scenario = Scenario.load(args.scenario)  # OSError: reported by main() as exit 2
     result = _run_one(scenario)
     rows = metrics.table({scenario.controller: result})
-    print(metrics.format_table(rows))
     out = args.out if args.out is not None else Path("out") / args.scenario.stem
     written = _write(partial(write_timeseries, result, scenario.controller, out))
     written += _write(lambda: write_outputs({scenario.controller: result}, out, scenario.to_toml()))
+    print(metrics.format_table(rows))
     print(f"\nwrote {len(written)} files to {out}")
     return EXIT_OK
 
@@ -263,6 +264,13 @@ def main(argv: Sequence[str] | None = None) -> int:
     except ConfigError as exc:
         print(f"exoctl: error: {exc}", file=sys.stderr)
         return EXIT_BAD_INPUT
+    except BrokenPipeError:
+        # stdout closed by its reader (e.g. `| head`); every file is already written.
+        # Point stdout at devnull so the interpreter's final flush does not fail again.
+        import os
+
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return EXIT_OK
     except OSError as exc:
         # Reading an input file, e.g. the reference file named in the scenario.
         what = exc.filename if exc.filename is not None else "input"

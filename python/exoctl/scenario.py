@@ -38,6 +38,7 @@ from typing import TYPE_CHECKING, Any, ClassVar, TypeVar
 import tomli_w
 
 from exoctl import _validate as v
+from exoctl._core import DEFAULT_SUBSTEPS
 from exoctl._validate import config_error
 from exoctl.reference import (
     DEFAULT_HARMONICS,
@@ -58,6 +59,7 @@ __all__ = [
     "ExoLinks",
     "LegParams",
     "LegSpec",
+    "LimitsSpec",
     "Params",
     "ReferenceSpec",
     "Scenario",
@@ -722,7 +724,7 @@ class Scenario:
     leg: LegSpec = field(default_factory=LegSpec)
     true_leg: LegSpec | None = None
     plant: str = "continuous"
-    substeps: int = 1
+    substeps: int = DEFAULT_SUBSTEPS
     reference: ReferenceSpec = field(default_factory=ReferenceSpec)
     disturbance: DisturbanceSpec = field(default_factory=DisturbanceSpec)
     initial_error: tuple[float, float, float, float] = (
@@ -840,7 +842,7 @@ class Scenario:
             leg=LegSpec(body_mass=PAPER_BODY_MASS, height=PAPER_HEIGHT, params=None, exo=None),
             true_leg=None,
             plant="continuous",
-            substeps=1,
+            substeps=DEFAULT_SUBSTEPS,
             reference=ReferenceSpec(
                 path=None, harmonics=DEFAULT_HARMONICS, window=None, closed=True
             ),

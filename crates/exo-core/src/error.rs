@@ -82,7 +82,7 @@ impl fmt::Display for Error {
             ),
             Error::JointLimit { step, t, joint, q } => write!(
                 f,
-                "safe stop at step {step} (t = {t} s): {} angle {q} rad is outside its allowed range",
+                "safe stop at step {step} (t = {t} s): {} angle {q:.4} rad is outside its allowed range",
                 if *joint == 0 { "hip" } else { "knee" }
             ),
         }

@@ -22,8 +22,10 @@ use alloc::vec;
 use crate::error::{Error, check};
 use crate::math::powf;
 
-/// Largest memory accepted, in samples: 10⁷ (80 MB per channel pair); larger is a
-/// configuration mistake, not a study.
+/// Largest memory accepted, in samples: 10⁷. A two-channel operator then holds 320 MB of
+/// samples (the window is stored twice) and 80 MB of weights, and a step costs about
+/// 2·10⁷ multiply-adds — a study setting, far beyond a 1 kHz real-time budget; larger is
+/// a configuration mistake.
 pub const MAX_MEMORY: usize = 10_000_000;
 
 /// GL weights `w_j`, `j = 0..=memory`, for order `lambda`.

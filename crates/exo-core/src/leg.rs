@@ -294,8 +294,8 @@ impl LegParams {
         )
     }
 
-    /// The inertia matrix as a function of `cos q2`, so the discrete model can use the
-    /// same code for `M` and for its divided difference.
+    /// The inertia matrix as a function of `cos q2`, so that the conditioning check can
+    /// evaluate it at the extremes `cos q2 = ±1` directly.
     #[inline]
     pub(crate) fn mass_matrix_from_cos(&self, cos_q2: f64) -> Matrix2<f64> {
         let h = self.coupling() * cos_q2;

@@ -23,7 +23,7 @@
 //! let leg = LegParams::paper_subject();
 //! let dt = PAPER_DT;
 //! let mut ctrl = Afoftsmc::new(AfoftsmcParams::default(), leg, dt)?;
-//! let plant = Plant::new(PlantKind::Continuous { substeps: 1 }, leg, dt)?;
+//! let plant = Plant::new(PlantKind::default(), leg, dt)?;
 //! // Hold the leg at 10° hip flexion, starting 0.05 rad off.
 //! let target = State::from_array([0.1745, 0.0, 0.0, 0.0]);
 //! let mut x = State::from_array([0.1245, 0.0, 0.0, 0.0]);
@@ -62,6 +62,6 @@ pub mod prelude {
     pub use crate::fractional::GlOperator;
     pub use crate::leg::{LegParams, LinkMass, State};
     pub use crate::limits::{ActuatorLimits, JointRange, Limited};
-    pub use crate::plant::{ContinuousPlant, Disturbance, Plant, PlantKind};
+    pub use crate::plant::{ContinuousPlant, DEFAULT_SUBSTEPS, Disturbance, Plant, PlantKind};
     pub use crate::sim::{Safety, Scenario, Trace, run, run_guarded, simulate, simulate_with};
 }

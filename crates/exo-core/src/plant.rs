@@ -81,10 +81,22 @@ pub enum PlantKind {
 }
 
 impl Default for PlantKind {
+    /// The continuous plant with [`DEFAULT_SUBSTEPS`] RK4 steps per period.
     fn default() -> Self {
-        Self::Continuous { substeps: 1 }
+        Self::Continuous {
+            substeps: DEFAULT_SUBSTEPS,
+        }
     }
 }
+
+/// RK4 steps per sampling period of the default plant.
+///
+/// Two, not one: replaying the paper's closed-loop torque sequences open loop, one step
+/// per millisecond stays within 1e-9 rad of a converged integration for CSMC/FTSMC but
+/// not for AFOFTSMC, whose nearly dead-beat first torque (530 N·m) excites the leg hardest
+/// (about 1.4e-9 rad on the paper's reference); two steps divide RK4's error by 16.
+/// Checked by `tests/model.rs::continuous_plant_accuracy` and `tests/test_plant.py`.
+pub const DEFAULT_SUBSTEPS: u32 = 2;
 
 /// A plant ready to run: the kind, the true leg and the sampling period.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -115,12 +127,46 @@ impl Plant {
             Self::Continuous(p) => p.step(x, tau),
         }
     }
+
+    /// The sampling period, s.
+    pub fn dt(&self) -> f64 {
+        match self {
+            Self::Discrete(m) => m.dt(),
+            Self::Continuous(p) => p.dt,
+        }
+    }
+
+    /// Open loop: from `x0`, one period under each torque in turn; `out[k]` is the state
+    /// after `torques[k]`, i.e. x(k+1).
+    ///
+    /// # Errors
+    /// [`Error::InvalidLength`] unless `out` and `torques` have the same length.
+    pub fn integrate(
+        &self,
+        x0: State,
+        torques: &[Vector2<f64>],
+        out: &mut [State],
+    ) -> Result<(), Error> {
+        if out.len() != torques.len() {
+            return Err(Error::InvalidLength {
+                name: "out",
+                len: out.len(),
+                expected: "the number of torques",
+            });
+        }
+        let mut x = x0;
+        for (u, slot) in torques.iter().zip(out.iter_mut()) {
+            x = self.step(&x, u);
+            *slot = x;
+        }
+        Ok(())
+    }
 }
 
 /// The continuous model of eq. (3), classical RK4 under zero-order-hold torque.
 ///
-/// One RK4 step per millisecond already meets 1e-9 rad over 3 s on the paper's closed
-/// loop (see the integration test `continuous_plant_accuracy`); `substeps` refines it.
+/// `substeps` RK4 steps per period; [`DEFAULT_SUBSTEPS`] meets 1e-9 rad over the paper's
+/// 3 s runs (see its docs).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct ContinuousPlant {
     leg: LegParams,

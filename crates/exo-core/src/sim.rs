@@ -117,6 +117,23 @@ impl Trace {
         self.len == 0
     }
 
+    /// True when every series still has the length `capacity` implies.
+    fn is_consistent(&self) -> bool {
+        let two = 2 * self.capacity;
+        self.t.len() == self.capacity
+            && [
+                &self.q,
+                &self.qd,
+                &self.q_ref,
+                &self.qd_ref,
+                &self.tau,
+                &self.s,
+                &self.disturbance,
+            ]
+            .iter()
+            .all(|v| v.len() == two)
+    }
+
     /// Keeps only the recorded steps, so that `capacity() == len()` and every series is a
     /// dense `(2, len)` array.
     pub fn shrink_to_len(&mut self) {
@@ -221,6 +238,21 @@ pub fn run_guarded<C: Controller>(
             name: "trace",
             len: out.capacity,
             expected: "at least reference.len() - 1 steps",
+        });
+    }
+    // The series are public; one shortened by the caller must not panic in `record`.
+    if !out.is_consistent() {
+        return Err(Error::InvalidLength {
+            name: "trace series",
+            len: out.t.len(),
+            expected: "capacity (t) and 2 * capacity (two-channel series)",
+        });
+    }
+    if dt != plant.dt() {
+        return Err(Error::InvalidParam {
+            name: "dt",
+            value: dt,
+            expected: "the plant's sampling period",
         });
     }
     out.len = 0;

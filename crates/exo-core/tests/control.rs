@@ -104,19 +104,79 @@ fn afoftsmc_obeys_reaching_law_19() {
 }
 
 #[test]
-fn afoftsmc_current_step_variant_differs_by_fractional_increment() {
-    // With D^λ at k the law holds up to c2 (D(k+1) − D(k)), which is not zero.
+fn afoftsmc_obeys_reaching_law_19_with_active_adaptation() {
+    // ε = 1, m = 1: P is far from 0 and σ, δ, α all shape s(k+1). The law is written out
+    // here, independently of `Afoftsmc::reaching_law`.
     let p = AfoftsmcParams {
-        fractional_at: FractionalAt::Current,
+        eps: 1.0,
+        m: 1.0,
+        sigma: [0.6, 30.0],
         ..Default::default()
     };
-    let reference = Afoftsmc::new(p, leg(), DT).unwrap();
     let c = ControllerConfig::Afoftsmc(p).build(leg(), DT).unwrap();
-    let s = sliding_path(c, 300, E0);
-    let worst = (0..299)
-        .map(|k| (s[k + 1] - reference.reaching_law(&s[k])).amax())
-        .fold(0.0, f64::max);
-    assert!(worst > 1e-6, "expected a visible deviation, got {worst}");
+    let s = sliding_path(c, 1500, E0);
+    assert_law(
+        &s,
+        |s| {
+            Vector2::from_fn(|i, _| {
+                let pi = 1.0 - (-(s[i] / p.eps).powi(2)).exp();
+                let q = 1.0 - p.sigma[i] * DT;
+                pi * q * s[i]
+                    - DT * pi * p.delta * s[i].abs() * s[i].abs().powf(p.alpha) * sgn(s[i])
+            })
+        },
+        "afoftsmc eps=1",
+    );
+    // The adaptation really acts: |s| shrinks by far more than dead-beat rounding.
+    assert!(s[0].amax() > 0.1 && s[50].amax() < 0.5 * s[0].amax());
+}
+
+#[test]
+fn afoftsmc_current_step_variant_differs_by_fractional_increment() {
+    // With D^λ at k the nominal closed loop obeys (19) plus c2 (D(k+1) − D(k)); D is
+    // rebuilt here from the error series by the direct GL sum.
+    let p = AfoftsmcParams {
+        fractional_at: FractionalAt::Current,
+        memory: 50,
+        ..Default::default()
+    };
+    let law = Afoftsmc::new(p, leg(), DT).unwrap();
+    let mut c = ControllerConfig::Afoftsmc(p).build(leg(), DT).unwrap();
+    let model = DiscreteModel::new(leg(), DT).unwrap();
+    let steps = 300;
+    let reference = common::gait_reference(steps, DT);
+    let r0 = reference[0].to_array();
+    let mut x = State::from_array(core::array::from_fn(|i| r0[i] - E0[i]));
+    let (mut s, mut phi) = (Vec::new(), Vec::new());
+    for k in 0..steps {
+        let e1 = reference[k].q - x.q;
+        phi.push(e1.map(|e| exo_core::math::spow(e, p.beta)));
+        let out = c.step(&x, &reference[k], &reference[k + 1]);
+        s.push(out.s);
+        x = model.step(&x, &out.tau);
+    }
+    let w = exo_core::fractional::gl_weights(p.lambda, p.memory).unwrap();
+    let d = |k: usize| -> Vector2<f64> {
+        (0..=p.memory.min(k))
+            .map(|j| phi[k - j] * w[j])
+            .sum::<Vector2<f64>>()
+            * DT.powf(-p.lambda)
+    };
+    let mut largest: f64 = 0.0;
+    for k in 0..steps - 1 {
+        let increment = (d(k + 1) - d(k)).component_mul(&Vector2::from(p.c2));
+        let want = law.reaching_law(&s[k]) + increment;
+        assert!(
+            (s[k + 1] - want).amax() < 1e-9,
+            "step {k}: {} vs {want}",
+            s[k + 1]
+        );
+        largest = largest.max(increment.amax());
+    }
+    assert!(
+        largest > 1e-4,
+        "the increment must be visible, got {largest}"
+    );
 }
 
 #[test]

@@ -125,52 +125,103 @@ fn discrete_model_is_finite_when_a_joint_stands_still() {
 
 #[test]
 fn continuous_plant_accuracy() {
-    // The paper's closed loop (CSMC, paper disturbance) on the default plant records a
-    // torque sequence; replayed open loop, one RK4 step per ms must agree with a
-    // converged integration (64 substeps, error ~64^-4 of the default's) to 1e-9 rad.
+    // For each controller, the paper's closed loop (paper disturbance, initial knee
+    // error) on the default plant records a torque sequence; replayed open loop, the
+    // default plant must agree with a converged integration (64 substeps per period) to
+    // 1e-9 rad over 3 s. AFOFTSMC's 530 N·m first step is the hard case.
     let p = leg();
     let dt = 1e-3;
     let reference = common::gait_reference(3000, dt);
-    let mut trace = Trace::new(3000);
     let mut x0 = reference[0];
     x0.q[1] -= 0.0529;
-    let sc = Scenario {
-        nominal: p,
-        true_leg: p,
-        controller: ControllerConfig::Csmc(CsmcParams::default()),
-        plant: PlantKind::Continuous { substeps: 1 },
-        disturbance: Disturbance::PAPER,
-        x0,
-        dt,
-    };
-    simulate(&sc, &reference, &mut trace).unwrap();
-    let n = trace.capacity();
-    let torques: Vec<Vector2<f64>> = (0..n)
-        .map(|k| {
-            Vector2::new(
-                trace.tau[k] + trace.disturbance[k],
-                trace.tau[n + k] + trace.disturbance[n + k],
-            )
-        })
-        .collect();
-    let replay = |substeps: u32| {
-        let plant = ContinuousPlant::new(p, dt, substeps).unwrap();
-        let mut x = x0;
-        let mut path = Vec::with_capacity(n);
-        for u in &torques {
-            x = plant.step(&x, u);
-            path.push(x.q);
+    for controller in common::paper_controllers() {
+        let name = controller.name();
+        let sc = Scenario {
+            nominal: p,
+            true_leg: p,
+            controller,
+            plant: PlantKind::default(),
+            disturbance: Disturbance::PAPER,
+            x0,
+            dt,
+        };
+        let mut trace = Trace::new(3000);
+        simulate(&sc, &reference, &mut trace).unwrap();
+        let n = trace.capacity();
+        let torques: Vec<Vector2<f64>> = (0..n)
+            .map(|k| {
+                Vector2::new(
+                    trace.tau[k] + trace.disturbance[k],
+                    trace.tau[n + k] + trace.disturbance[n + k],
+                )
+            })
+            .collect();
+        let replay = |plant: Plant| {
+            let mut x = x0;
+            let mut path = Vec::with_capacity(n);
+            for u in &torques {
+                x = plant.step(&x, u);
+                path.push(x.q);
+            }
+            path
+        };
+        let fine = |substeps| Plant::new(PlantKind::Continuous { substeps }, p, dt).unwrap();
+        let (default, converged, finer) = (
+            replay(Plant::new(PlantKind::default(), p, dt).unwrap()),
+            replay(fine(64)),
+            replay(fine(128)),
+        );
+        let diff = |a: &[Vector2<f64>], b: &[Vector2<f64>]| {
+            a.iter()
+                .zip(b)
+                .map(|(x, y)| (x - y).amax())
+                .fold(0.0, f64::max)
+        };
+        assert!(
+            diff(&converged, &finer) < 1e-13,
+            "{name}: reference not converged"
+        );
+        let err = diff(&default, &converged);
+        println!("{name}: default plant error {err:e} rad");
+        assert!(err < 1e-9, "{name}: default plant error {err} rad");
+    }
+}
+
+#[test]
+fn gravity_pins_the_geometry() {
+    // Hanging straight down is the potential minimum, V = −g (m1 lc1 + m2 (l1 + lc2)),
+    // and gravity restores: a forward thigh (q1 > 0) or a flexed knee (q2 < 0) is pulled
+    // back (G = ∂V/∂q has the sign of the displacement).
+    let p = leg();
+    let down = Vector2::zeros();
+    assert_eq!(p.gravity(&down), Vector2::zeros());
+    let v0 = -p.g * (p.m1 * p.lc1 + p.m2 * (p.l1 + p.lc2));
+    assert!((p.potential(&down) - v0).abs() < 1e-12);
+    let fwd = p.gravity(&Vector2::new(0.1, 0.0));
+    assert!(fwd[0] > 0.0 && fwd[1] > 0.0);
+    let flexed = p.gravity(&Vector2::new(0.0, -0.3));
+    assert!(flexed[1] < 0.0);
+    // Small-angle pendulum: with the knee locked (q̇2 = 0) the leg swings about the hip
+    // with inertia M11(0) at ω² = g (m1 lc1 + m2 (l1 + lc2)) / M11; compare one period.
+    let i_hip = p.mass_matrix(&down)[(0, 0)];
+    let omega = (p.g * (p.m1 * p.lc1 + p.m2 * (p.l1 + p.lc2)) / i_hip).sqrt();
+    let plant = ContinuousPlant::new(p, 1e-4, 1).unwrap();
+    let mut x = State::from_array([1e-4, 0.0, 0.0, 0.0]);
+    // A stiff, damped knee spring stands in for the lock.
+    let mut crossings = Vec::new();
+    let mut prev = x.q[0];
+    for k in 0..40_000 {
+        let tau = Vector2::new(0.0, -1e4 * x.q[1] - 50.0 * x.qd[1]);
+        x = plant.step(&x, &tau);
+        if prev > 0.0 && x.q[0] <= 0.0 {
+            crossings.push(k as f64 * 1e-4);
         }
-        path
-    };
-    let (coarse, fine, finer) = (replay(1), replay(64), replay(128));
-    let diff = |a: &[Vector2<f64>], b: &[Vector2<f64>]| {
-        a.iter()
-            .zip(b)
-            .map(|(x, y)| (x - y).amax())
-            .fold(0.0, f64::max)
-    };
-    assert!(diff(&fine, &finer) < 1e-13, "reference not converged");
-    let err = diff(&coarse, &fine);
-    assert!(err < 1e-9, "default plant error {err} rad");
+        prev = x.q[0];
+    }
+    let period = crossings[1] - crossings[0];
+    let want = 2.0 * std::f64::consts::PI / omega;
+    assert!(
+        (period - want).abs() < 0.01 * want,
+        "period {period} s vs {want} s"
+    );
 }

@@ -1,13 +1,14 @@
 //! Soak: the gait looped for a long time under the paper's disturbance, every controller.
 //!
-//! CI runs `SOAK_STEPS_DEFAULT` steps per controller. The full soak, 10^7 steps (about
+//! CI runs `SOAK_STEPS_DEFAULT` (10^6) steps per controller. The full soak, 10^7 steps (about
 //! 2.8 h of simulated walking), is
 //! `EXO_SOAK_STEPS=10000000 cargo test --release -p exo-core --test soak -- --nocapture`.
 //!
 //! Checks: every state, torque and sliding variable finite; no heap allocation during
 //! the loop; the error over the last stride no larger than over the second one (no slow
-//! drift); and AFOFTSMC's ring buffer still equal to a direct sum over the samples it
-//! should hold.
+//! drift); AFOFTSMC's fractional term at the end equal to a direct GL sum over the
+//! samples it should hold (after as many `push`/`replace_latest` pairs as steps); and a
+//! standalone operator's ring equal to the direct sum after as many wraps.
 
 mod common;
 
@@ -15,6 +16,7 @@ use std::alloc::{GlobalAlloc, Layout, System};
 use std::cell::Cell;
 
 use exo_core::fractional::{GlOperator, gl_weights};
+use exo_core::math::spow;
 use exo_core::prelude::*;
 
 struct Counting;
@@ -36,7 +38,7 @@ unsafe impl GlobalAlloc for Counting {
 #[global_allocator]
 static GLOBAL: Counting = Counting;
 
-const SOAK_STEPS_DEFAULT: usize = 100_000;
+const SOAK_STEPS_DEFAULT: usize = 1_000_000;
 
 fn soak_steps() -> usize {
     std::env::var("EXO_SOAK_STEPS")
@@ -57,6 +59,12 @@ fn long_runs_stay_finite_bounded_and_allocation_free() {
         let mut x = common::gait_sample(0.0).0;
         x.q[1] -= 0.0529;
         let (mut second, mut last) = ([0.0f64; 2], [0.0f64; 2]);
+        // The last L+1 measured terminal samples |e1|^β sgn e1, newest at `recent[k % n]`,
+        // to rebuild AFOFTSMC's fractional term by the direct sum after the soak.
+        let p = AfoftsmcParams::default();
+        let n = p.memory + 1;
+        let mut recent = vec![[0.0f64; 2]; n];
+        let w = gl_weights(p.lambda, p.memory).unwrap();
         let before = ALLOCATIONS.with(Cell::get);
         let mut r_now = common::gait_sample(0.0).0;
         for k in 0..steps {
@@ -68,6 +76,7 @@ fn long_runs_stay_finite_bounded_and_allocation_free() {
                 cfg.name()
             );
             let e = r_now.q - x.q;
+            recent[k % n] = [spow(e[0], p.beta), spow(e[1], p.beta)];
             let window = if (stride..2 * stride).contains(&k) {
                 Some(&mut second)
             } else if k + stride >= steps {
@@ -78,12 +87,38 @@ fn long_runs_stay_finite_bounded_and_allocation_free() {
             if let Some(w) = window {
                 *w = [w[0].max(e[0].abs()), w[1].max(e[1].abs())];
             }
+            let x_before = x;
             x = plant.step(&x, &(out.tau + Disturbance::PAPER.at(k, dt)));
             assert!(
                 x.is_finite(),
                 "{}: non-finite state at step {k}",
                 cfg.name()
             );
+            if k + 1 == steps {
+                if let AnyController::Afoftsmc(a) = &ctrl {
+                    // The controller's operator holds the measured samples up to k and,
+                    // newest, its prediction of e1(k+1) = q_d(k+1) − q_k − T q̇_k — after
+                    // `steps` pushes and as many `replace_latest` corrections.
+                    let x_prev = x_before;
+                    let pred = r_next.q - (x_prev.q + x_prev.qd * dt);
+                    let direct: [f64; 2] = core::array::from_fn(|c| {
+                        let mut acc = w[0] * spow(pred[c], p.beta);
+                        for j in 1..=p.memory.min(k + 1) {
+                            acc += w[j] * recent[(k + 1 - j) % n][c];
+                        }
+                        acc * dt.powf(-p.lambda)
+                    });
+                    let v = a.fractional().value();
+                    for c in 0..2 {
+                        assert!(
+                            (v[c] - direct[c]).abs() <= 1e-10 * direct[c].abs().max(1e-12),
+                            "GL drift: {} vs {}",
+                            v[c],
+                            direct[c]
+                        );
+                    }
+                }
+            }
             r_now = r_next;
         }
         assert_eq!(

@@ -23,12 +23,15 @@ mod _core {
     #[pymodule_export]
     use crate::leg::PyLeg;
     #[pymodule_export]
-    use crate::sim::{check_controller, controller_defaults, exoskeleton_limits, simulate};
+    use crate::sim::{
+        check_controller, controller_defaults, exoskeleton_limits, integrate, simulate,
+    };
 
     #[pymodule_init]
     fn init(m: &Bound<'_, PyModule>) -> PyResult<()> {
         m.add("ConfigError", errors::config_error_type(m.py())?)?;
         m.add("__version__", env!("CARGO_PKG_VERSION"))?;
+        m.add("DEFAULT_SUBSTEPS", exo_core::plant::DEFAULT_SUBSTEPS)?;
         Ok(())
     }
 }

@@ -10,6 +10,68 @@ use crate::errors::{PyExoError, config_error, stop_error};
 use crate::leg::PyLeg;
 use crate::params::{config_from_dict, defaults_dict};
 
+/// Advances a plant open loop under a given torque sequence `tau` (shape `(2, N)`,
+/// N·m, held over each period) from `x0`; returns `q` and `qd` of shape `(2, N+1)`,
+/// column 0 being `x0`.
+#[pyfunction]
+// Literal default so the text signature shows it; `tests/test_plant.py` pins it to
+// `DEFAULT_SUBSTEPS`.
+#[pyo3(signature = (*, leg, x0, tau, dt, plant = "continuous", substeps = 2))]
+pub fn integrate<'py>(
+    py: Python<'py>,
+    leg: PyLeg,
+    x0: [f64; 4],
+    tau: PyReadonlyArray2<'py, f64>,
+    dt: f64,
+    plant: &str,
+    substeps: u32,
+) -> PyResult<Bound<'py, PyDict>> {
+    let tau = tau.as_array();
+    if tau.nrows() != 2 {
+        return Err(config_error(
+            py,
+            format!("tau must have shape (2, N), got {:?}", tau.shape()),
+        ));
+    }
+    let torques: Vec<nalgebra::Vector2<f64>> = tau
+        .row(0)
+        .iter()
+        .zip(tau.row(1).iter())
+        .map(|(a, b)| nalgebra::Vector2::new(*a, *b))
+        .collect();
+    let plant = Plant::new(plant_kind(py, plant, substeps)?, leg.0, dt).map_err(PyExoError)?;
+    let n = torques.len();
+    let x0 = State::from_array(x0);
+    let states = py.detach(move || {
+        let mut states = vec![x0; n + 1];
+        let outcome = match states.split_first_mut() {
+            Some((_, rest)) => plant.integrate(x0, &torques, rest),
+            None => Ok(()),
+        };
+        outcome.map(|()| states)
+    });
+    let states = states.map_err(PyExoError)?;
+    let channel = |f: fn(&State) -> [f64; 2]| -> Vec<f64> {
+        let (a, b): (Vec<f64>, Vec<f64>) = states
+            .iter()
+            .map(|x| {
+                let v = f(x);
+                (v[0], v[1])
+            })
+            .unzip();
+        a.into_iter().chain(b).collect()
+    };
+    let q = channel(|x| [x.q.x, x.q.y]);
+    let qd = channel(|x| [x.qd.x, x.qd.y]);
+    let d = PyDict::new(py);
+    for (key, v) in [("q", q), ("qd", qd)] {
+        let a = Array2::from_shape_vec((2, n + 1), v)
+            .map_err(|e| config_error(py, format!("internal shape error for `{key}`: {e}")))?;
+        d.set_item(key, a.into_pyarray(py))?;
+    }
+    Ok(d)
+}
+
 /// The documented exoskeleton safety profile: actuator limits and joint range.
 #[pyfunction]
 pub fn exoskeleton_limits(py: Python<'_>) -> PyResult<Bound<'_, PyDict>> {

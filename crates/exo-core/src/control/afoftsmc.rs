@@ -60,11 +60,12 @@ pub struct AfoftsmcParams {
     ///
     /// With λ = −1.7 the weights grow like `j^0.7`, so the oldest samples weigh most and
     /// `L` sets how strongly the fractional term acts. The default, 100 samples (0.1 s),
-    /// is the longest memory of the sweep in `scripts/sweep_memory.py` for which the
-    /// paper's closed loop stays at its noise floor in the second half of the run; from
-    /// about 150 samples on, the 1.7-order integral makes the slow error loop oscillate,
-    /// and full memory (3000 samples, the whole run, where (13) equals (11)) leaves
-    /// knee errors near 0.1 rad. See `docs/paper-gaps.md` for the numbers.
+    /// is what the rule in `scripts/sweep_memory.py` picks on the paper's scenario: the
+    /// longest memory of its grid whose late tracking error stays within 10× that of
+    /// L = 1. From about 150 samples on the 1.7-order integral makes the slow error loop
+    /// oscillate with growing amplitude; full memory (3000 samples, the whole run, where
+    /// (13) equals (11)) leaves knee errors near 0.1 rad. `docs/paper-gaps.md` has the
+    /// numbers and the rule's limits.
     pub memory: usize,
     /// Step of the fractional term in the equivalent control.
     pub fractional_at: FractionalAt,
@@ -232,6 +233,30 @@ mod tests {
         let d = c.reaching_law(&s);
         assert!(d[0].abs() < 1e-10 && d[1].abs() < 1e-7);
         assert!(d[1] < 0.0);
+    }
+
+    #[test]
+    fn reaching_law_19_by_hand_with_active_adaptation() {
+        // With ε = 0.1, m = 1 the adaptation P is far from 0, so every term of (19) acts.
+        let p = AfoftsmcParams {
+            eps: 0.1,
+            m: 1.0,
+            delta: 160.0,
+            sigma: [0.6, 30.0],
+            alpha: 0.5,
+            ..Default::default()
+        };
+        let c = Afoftsmc::new(p, LegParams::paper_subject(), 1e-3).unwrap();
+        let s = Vector2::new(0.05, -0.2);
+        let got = c.reaching_law(&s);
+        // s = 0.05:  P = 1 − e^{−0.25}, Q = 1 − 0.0006, Φ = 8, |s|^α = √0.05.
+        let p0 = 1.0 - (-0.25f64).exp();
+        let want0 = p0 * 0.9994 * 0.05 - 1e-3 * p0 * 8.0 * 0.05f64.sqrt();
+        // s = −0.2:  P = 1 − e^{−4}, Q = 1 − 0.03, Φ = 32, sgn = −1.
+        let p1 = 1.0 - (-4.0f64).exp();
+        let want1 = p1 * 0.97 * -0.2 + 1e-3 * p1 * 32.0 * 0.2f64.sqrt();
+        assert!((got[0] - want0).abs() < 1e-15, "{} vs {want0}", got[0]);
+        assert!((got[1] - want1).abs() < 1e-15, "{} vs {want1}", got[1]);
     }
 
     #[test]
