@@ -7,18 +7,7 @@ from collections.abc import Iterable
 import exoctl
 from exoctl import metrics
 
-HEADS = (
-    "hip RMSE",
-    "hip MAE",
-    "hip MTE",
-    "knee RMSE",
-    "knee MAE",
-    "knee MTE",
-    "hip |u|max",
-    "knee |u|max",
-    "hip chat",
-    "knee chat",
-)
+HEADS = metrics.HEADS
 
 
 def run_table(cases: Iterable[tuple[str, exoctl.Scenario]]) -> list[metrics.Row | None]:

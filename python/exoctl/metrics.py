@@ -28,6 +28,7 @@ from numpy.typing import ArrayLike, NDArray
 
 __all__ = [
     "COLUMNS",
+    "HEADS",
     "UNITS",
     "Row",
     "chattering",
@@ -41,6 +42,20 @@ __all__ = [
 ]
 
 Array = NDArray[np.float64]
+
+#: Short column titles of :func:`format_table`, in the order of :meth:`Row.values`.
+HEADS = (
+    "hip RMSE",
+    "hip MAE",
+    "hip MTE",
+    "knee RMSE",
+    "knee MAE",
+    "knee MTE",
+    "hip |u|max",
+    "knee |u|max",
+    "hip chat",
+    "knee chat",
+)
 
 
 class _RunLike(Protocol):
@@ -327,18 +342,7 @@ def format_table(rows: Sequence[Row], *, digits: int = 4) -> str:
     """
     label_w = max([len("controller"), *(len(r.controller) for r in rows)])
     w = max(digits + 4, 9)
-    heads = (
-        "hip RMSE",
-        "hip MAE",
-        "hip MTE",
-        "knee RMSE",
-        "knee MAE",
-        "knee MTE",
-        "hip |u|max",
-        "knee |u|max",
-        "hip chat",
-        "knee chat",
-    )
+    heads = HEADS
     w = max(w, *(len(h) for h in heads))
     lines = [
         f"{'':<{label_w}}  {'tracking error (rad)':^{6 * (w + 1) - 1}}  "
