@@ -20,8 +20,10 @@ from __future__ import annotations
 from exoctl import metrics, reference
 from exoctl._core import (
     ConfigError,
+    Controller,
     DivergenceError,
     ExoError,
+    JointLimitError,
     Leg,
     __version__,
     controller_defaults,
@@ -31,6 +33,7 @@ from exoctl.scenario import (
     ExoLinks,
     LegParams,
     LegSpec,
+    LimitsSpec,
     Params,
     ReferenceSpec,
     Scenario,
@@ -39,13 +42,16 @@ from exoctl.simulation import Result, simulate
 
 __all__ = [
     "ConfigError",
+    "Controller",
     "DisturbanceSpec",
     "DivergenceError",
     "ExoError",
     "ExoLinks",
+    "JointLimitError",
     "Leg",
     "LegParams",
     "LegSpec",
+    "LimitsSpec",
     "Params",
     "ReferenceSpec",
     "Result",

@@ -3,23 +3,30 @@
 Hand-written stub; checked with ``python -m mypy.stubtest exoctl._core``.
 """
 
+from collections.abc import Sequence
 from typing import final
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 __all__ = [
+    "DEFAULT_SUBSTEPS",
     "ConfigError",
+    "Controller",
     "DivergenceError",
     "ExoError",
+    "JointLimitError",
     "Leg",
     "__version__",
     "check_controller",
     "controller_defaults",
+    "exoskeleton_limits",
+    "integrate",
     "simulate",
 ]
 
 __version__: str
+DEFAULT_SUBSTEPS: int
 
 _Array = NDArray[np.float64]
 _ParamValue = float | list[float] | int | str
@@ -35,6 +42,15 @@ class DivergenceError(ExoError):
 
     step: int
     t: float
+    partial: dict[str, _Array]
+
+class JointLimitError(ExoError):
+    """A joint left its allowed range: the run stopped safely."""
+
+    step: int
+    t: float
+    joint: int
+    q: float
     partial: dict[str, _Array]
 
 @final
@@ -89,6 +105,30 @@ class Leg:
     def potential(self, q: ArrayLike) -> float: ...
     def kinetic(self, q: ArrayLike, qd: ArrayLike) -> float: ...
 
+@final
+class Controller:
+    """A discrete sliding-mode controller stepped one control period per call."""
+
+    def __new__(
+        cls,
+        name: str,
+        params: dict[str, _ParamValue] | None = None,
+        leg: Leg | None = None,
+        dt: float = 0.001,
+    ) -> Controller: ...
+    def step(
+        self, x: Sequence[float], x_ref: Sequence[float], x_ref_next: Sequence[float]
+    ) -> tuple[tuple[float, float], tuple[float, float]]: ...
+    def reset(self) -> None: ...
+    @property
+    def name(self) -> str: ...
+    @property
+    def dt(self) -> float: ...
+    @property
+    def leg(self) -> Leg: ...
+    @property
+    def params(self) -> dict[str, _ParamValue]: ...
+
 def controller_defaults(name: str) -> dict[str, _ParamValue]:
     """Every parameter of controller `name` ("csmc", "ftsmc", "afoftsmc") with its default.
 
@@ -101,6 +141,16 @@ def controller_defaults(name: str) -> dict[str, _ParamValue]:
     -2 < lambda < 1; worth it for memories of about 1000 samples and more).
     """
 
+def exoskeleton_limits() -> dict[str, list[float]]: ...
+def integrate(
+    *,
+    leg: Leg,
+    x0: Sequence[float],
+    tau: _Array,
+    dt: float,
+    plant: str = "continuous",
+    substeps: int = 2,
+) -> dict[str, _Array]: ...
 def check_controller(
     name: str, params: dict[str, _ParamValue] | None, dt: float = 0.001
 ) -> None: ...
@@ -119,4 +169,8 @@ def simulate(
     disturbance: str,
     amplitude: float,
     frequency: float,
+    max_torque: Sequence[float] | None = None,
+    max_rate: Sequence[float] | None = None,
+    joint_min: Sequence[float] | None = None,
+    joint_max: Sequence[float] | None = None,
 ) -> dict[str, _Array]: ...

@@ -27,12 +27,32 @@ pub enum Error {
         /// The length required, in words.
         expected: &'static str,
     },
+    /// A matrix the controllers invert is too ill-conditioned to invert reliably.
+    IllConditioned {
+        /// Which matrix.
+        what: &'static str,
+        /// Its (worst-case) condition number.
+        cond: f64,
+        /// The largest accepted.
+        max: f64,
+    },
     /// The run produced a non-finite state, torque or sliding variable.
     Diverged {
         /// Index of the first step whose output is not finite.
         step: usize,
         /// Time of that step in seconds.
         t: f64,
+    },
+    /// A joint left its allowed range: the run stopped safely (see `limits::JointRange`).
+    JointLimit {
+        /// Index of the first step whose state is outside the range.
+        step: usize,
+        /// Time of that step in seconds.
+        t: f64,
+        /// 0 for the hip, 1 for the knee.
+        joint: usize,
+        /// The joint angle, rad.
+        q: f64,
     },
 }
 
@@ -52,9 +72,18 @@ impl fmt::Display for Error {
                 len,
                 expected,
             } => write!(f, "invalid length of `{name}`: {len}, expected {expected}"),
+            Error::IllConditioned { what, cond, max } => write!(
+                f,
+                "ill-conditioned {what}: condition number {cond:e} exceeds {max:e}; check the segment masses and inertias"
+            ),
             Error::Diverged { step, t } => write!(
                 f,
                 "simulation diverged at step {step} (t = {t} s): state, torque or sliding variable not finite"
+            ),
+            Error::JointLimit { step, t, joint, q } => write!(
+                f,
+                "safe stop at step {step} (t = {t} s): {} angle {q:.4} rad is outside its allowed range",
+                if *joint == 0 { "hip" } else { "knee" }
             ),
         }
     }

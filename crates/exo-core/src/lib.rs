@@ -11,6 +11,7 @@
 //! - [`fractional`]: the Grünwald–Letnikov operator with finite memory (eqs. 11–14).
 //! - [`control`]: CSMC (49–50), FTSMC (51–52) and AFOFTSMC (15–21), allocation-free steps.
 //! - [`plant`]: the discrete model and a continuous RK4 plant; the paper's disturbance.
+//! - [`limits`]: actuator torque and rate limits, joint-range safe stop.
 //! - [`sim`]: the closed-loop runner.
 //!
 //! The crate is `no_std` + `alloc` with default features off, so the controllers can run
@@ -22,7 +23,7 @@
 //! let leg = LegParams::paper_subject();
 //! let dt = PAPER_DT;
 //! let mut ctrl = Afoftsmc::new(AfoftsmcParams::default(), leg, dt)?;
-//! let plant = Plant::new(PlantKind::Continuous { substeps: 1 }, leg, dt)?;
+//! let plant = Plant::new(PlantKind::default(), leg, dt)?;
 //! // Hold the leg at 10° hip flexion, starting 0.05 rad off.
 //! let target = State::from_array([0.1745, 0.0, 0.0, 0.0]);
 //! let mut x = State::from_array([0.1245, 0.0, 0.0, 0.0]);
@@ -43,6 +44,7 @@ pub mod discrete;
 mod error;
 pub mod fractional;
 pub mod leg;
+pub mod limits;
 pub mod math;
 pub mod plant;
 pub mod sim;
@@ -60,6 +62,7 @@ pub mod prelude {
     pub use crate::discrete::{Affine, DiscreteModel, PAPER_DT};
     pub use crate::fractional::{Fractional, FractionalKernel, GlOperator, SoeOperator};
     pub use crate::leg::{LegParams, LinkMass, State};
-    pub use crate::plant::{ContinuousPlant, Disturbance, Plant, PlantKind};
-    pub use crate::sim::{Scenario, Trace, run, simulate};
+    pub use crate::limits::{ActuatorLimits, JointRange, Limited};
+    pub use crate::plant::{ContinuousPlant, DEFAULT_SUBSTEPS, Disturbance, Plant, PlantKind};
+    pub use crate::sim::{Safety, Scenario, Trace, run, run_guarded, simulate, simulate_with};
 }

@@ -31,6 +31,10 @@ mod backend {
     pub fn powf(x: f64, a: f64) -> f64 {
         x.powf(a)
     }
+    #[inline]
+    pub fn sqrt(x: f64) -> f64 {
+        x.sqrt()
+    }
 }
 
 #[cfg(not(feature = "std"))]
@@ -60,9 +64,13 @@ mod backend {
     pub fn powf(x: f64, a: f64) -> f64 {
         libm::pow(x, a)
     }
+    #[inline]
+    pub fn sqrt(x: f64) -> f64 {
+        libm::sqrt(x)
+    }
 }
 
-pub use backend::{cos, exp, exp_m1, floor, powf, sin};
+pub use backend::{cos, exp, exp_m1, floor, powf, sin, sqrt};
 
 /// Sign function with `sgn(0) = 0`, as the paper's formulas use it.
 ///

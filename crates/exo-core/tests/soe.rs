@@ -7,9 +7,8 @@
 //!
 //! The long runs (`L` up to 10⁶) use inputs made of a constant and sinusoids, for which
 //! the exact sum at every step is `Re Σ_q a_q e^(iω_q k) P_q(min(k, L))` with prefix sums
-//! `P_q(n) = Σ_{j≤n} w_j e^(−iω_q j)`, computed once in O(L). The full grid of orders at
-//! `L = 10⁶` takes a few seconds in release builds and is `#[ignore]`d in debug test runs:
-//! `cargo test --release -p exo-core --test soe -- --include-ignored`.
+//! `P_q(n) = Σ_{j≤n} w_j e^(−iω_q j)`, computed once in O(L). The grid of orders at
+//! `L = 10⁶` takes about two seconds (the workspace optimises exo-core in test builds).
 
 use exo_core::fractional::{GlOperator, SoeOperator, gl_weights};
 use proptest::prelude::*;
@@ -205,11 +204,9 @@ fn long_memory_every_sample() {
     for &lambda in &ORDERS {
         check_long(lambda, 5_000, 11_000);
     }
-    check_long(-1.7, 100_000, 102_000);
 }
 
 #[test]
-#[cfg_attr(debug_assertions, ignore = "seconds in release, minutes in debug")]
 fn million_sample_memory_every_order() {
     for &lambda in &ORDERS {
         for memory in [100_000usize, 1_000_000] {

@@ -3,6 +3,7 @@
 //! Only wrappers live here: each function validates and converts its arguments, calls
 //! the core, and converts back. No controller or model math is written in this crate.
 
+mod controller;
 mod errors;
 mod leg;
 mod params;
@@ -16,16 +17,21 @@ mod _core {
     use super::*;
 
     #[pymodule_export]
-    use crate::errors::{DivergenceError, ExoError};
+    use crate::controller::PyController;
+    #[pymodule_export]
+    use crate::errors::{DivergenceError, ExoError, JointLimitError};
     #[pymodule_export]
     use crate::leg::PyLeg;
     #[pymodule_export]
-    use crate::sim::{check_controller, controller_defaults, simulate};
+    use crate::sim::{
+        check_controller, controller_defaults, exoskeleton_limits, integrate, simulate,
+    };
 
     #[pymodule_init]
     fn init(m: &Bound<'_, PyModule>) -> PyResult<()> {
         m.add("ConfigError", errors::config_error_type(m.py())?)?;
         m.add("__version__", env!("CARGO_PKG_VERSION"))?;
+        m.add("DEFAULT_SUBSTEPS", exo_core::plant::DEFAULT_SUBSTEPS)?;
         Ok(())
     }
 }

@@ -6,9 +6,83 @@ use numpy::{IntoPyArray, PyReadonlyArray1, PyReadonlyArray2};
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 
-use crate::errors::{PyExoError, config_error, divergence_error};
+use crate::errors::{PyExoError, config_error, stop_error};
 use crate::leg::PyLeg;
 use crate::params::{config_from_dict, defaults_dict};
+
+/// Advances a plant open loop under a given torque sequence `tau` (shape `(2, N)`,
+/// N·m, held over each period) from `x0`; returns `q` and `qd` of shape `(2, N+1)`,
+/// column 0 being `x0`.
+#[pyfunction]
+// Literal default so the text signature shows it; `tests/test_plant.py` pins it to
+// `DEFAULT_SUBSTEPS`.
+#[pyo3(signature = (*, leg, x0, tau, dt, plant = "continuous", substeps = 2))]
+pub fn integrate<'py>(
+    py: Python<'py>,
+    leg: PyLeg,
+    x0: [f64; 4],
+    tau: PyReadonlyArray2<'py, f64>,
+    dt: f64,
+    plant: &str,
+    substeps: u32,
+) -> PyResult<Bound<'py, PyDict>> {
+    let tau = tau.as_array();
+    if tau.nrows() != 2 {
+        return Err(config_error(
+            py,
+            format!("tau must have shape (2, N), got {:?}", tau.shape()),
+        ));
+    }
+    let torques: Vec<nalgebra::Vector2<f64>> = tau
+        .row(0)
+        .iter()
+        .zip(tau.row(1).iter())
+        .map(|(a, b)| nalgebra::Vector2::new(*a, *b))
+        .collect();
+    let plant = Plant::new(plant_kind(py, plant, substeps)?, leg.0, dt).map_err(PyExoError)?;
+    let n = torques.len();
+    let x0 = State::from_array(x0);
+    let states = py.detach(move || {
+        let mut states = vec![x0; n + 1];
+        let outcome = match states.split_first_mut() {
+            Some((_, rest)) => plant.integrate(x0, &torques, rest),
+            None => Ok(()),
+        };
+        outcome.map(|()| states)
+    });
+    let states = states.map_err(PyExoError)?;
+    let channel = |f: fn(&State) -> [f64; 2]| -> Vec<f64> {
+        let (a, b): (Vec<f64>, Vec<f64>) = states
+            .iter()
+            .map(|x| {
+                let v = f(x);
+                (v[0], v[1])
+            })
+            .unzip();
+        a.into_iter().chain(b).collect()
+    };
+    let q = channel(|x| [x.q.x, x.q.y]);
+    let qd = channel(|x| [x.qd.x, x.qd.y]);
+    let d = PyDict::new(py);
+    for (key, v) in [("q", q), ("qd", qd)] {
+        let a = Array2::from_shape_vec((2, n + 1), v)
+            .map_err(|e| config_error(py, format!("internal shape error for `{key}`: {e}")))?;
+        d.set_item(key, a.into_pyarray(py))?;
+    }
+    Ok(d)
+}
+
+/// The documented exoskeleton safety profile: actuator limits and joint range.
+#[pyfunction]
+pub fn exoskeleton_limits(py: Python<'_>) -> PyResult<Bound<'_, PyDict>> {
+    let (a, r) = (ActuatorLimits::EXOSKELETON, JointRange::EXOSKELETON);
+    let d = PyDict::new(py);
+    d.set_item("max_torque", a.max_torque.to_vec())?;
+    d.set_item("max_rate", a.max_rate.to_vec())?;
+    d.set_item("joint_min", r.min.to_vec())?;
+    d.set_item("joint_max", r.max.to_vec())?;
+    Ok(d)
+}
 
 /// The default parameters of controller `name` (`csmc`, `ftsmc`, `afoftsmc`).
 #[pyfunction]
@@ -112,7 +186,7 @@ fn trace_to_dict<'py>(py: Python<'py>, mut tr: Trace) -> PyResult<Bound<'py, PyD
 
 /// Runs one closed-loop simulation entirely in Rust, with the GIL released.
 #[pyfunction]
-#[pyo3(signature = (*, leg, true_leg, controller, params, plant, substeps, q_ref, qd_ref, x0, dt, disturbance, amplitude, frequency))]
+#[pyo3(signature = (*, leg, true_leg, controller, params, plant, substeps, q_ref, qd_ref, x0, dt, disturbance, amplitude, frequency, max_torque = None, max_rate = None, joint_min = None, joint_max = None))]
 #[allow(clippy::too_many_arguments)]
 pub fn simulate<'py>(
     py: Python<'py>,
@@ -129,7 +203,28 @@ pub fn simulate<'py>(
     disturbance: &str,
     amplitude: f64,
     frequency: f64,
+    max_torque: Option<[f64; 2]>,
+    max_rate: Option<[f64; 2]>,
+    joint_min: Option<[f64; 2]>,
+    joint_max: Option<[f64; 2]>,
 ) -> PyResult<Bound<'py, PyDict>> {
+    let joint_range = match (joint_min, joint_max) {
+        (Some(min), Some(max)) => Some(JointRange { min, max }),
+        (None, None) => None,
+        _ => {
+            return Err(config_error(
+                py,
+                "joint_min and joint_max must be given together (or neither)",
+            ));
+        }
+    };
+    let safety = Safety {
+        actuator: ActuatorLimits {
+            max_torque: max_torque.unwrap_or([f64::INFINITY; 2]),
+            max_rate: max_rate.unwrap_or([f64::INFINITY; 2]),
+        },
+        joint_range,
+    };
     let x0 = x0.as_array();
     let x0: [f64; 4] = match x0.as_slice().map(<[f64; 4]>::try_from) {
         Some(Ok(a)) => a,
@@ -156,14 +251,14 @@ pub fn simulate<'py>(
     let steps = reference.len().saturating_sub(1);
     let (trace, outcome) = py.detach(move || {
         let mut trace = Trace::new(steps);
-        let outcome = exo_core::sim::simulate(&scenario, &reference, &mut trace);
+        let outcome = exo_core::sim::simulate_with(&scenario, &safety, &reference, &mut trace);
         (trace, outcome)
     });
     match outcome {
         Ok(()) => trace_to_dict(py, trace),
-        Err(e @ exo_core::Error::Diverged { step, t }) => {
+        Err(e @ (exo_core::Error::Diverged { .. } | exo_core::Error::JointLimit { .. })) => {
             let partial = trace_to_dict(py, trace)?;
-            Err(divergence_error(py, &e.to_string(), step, t, Some(partial)))
+            Err(stop_error(py, &e, Some(partial)))
         }
         Err(e) => Err(PyExoError(e).into()),
     }
