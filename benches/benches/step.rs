@@ -7,7 +7,8 @@
 //! - `controller/{csmc,ftsmc}`, `controller/afoftsmc_{exact,soe}_L{L}`: one `step`.
 //! - `gl/exact_L{L}`, `gl/soe_L{L}`: one two-channel `push` of the fractional operator.
 //! - `model/discrete_affine` (f and b), `model/discrete_step`, `model/continuous_step`
-//!   (one RK4 period of the plant).
+//!   (one RK4 step per period), `model/continuous_step_default` (the default plant,
+//!   `DEFAULT_SUBSTEPS` RK4 steps per period).
 //! - `scenario/paper_3x3000`: the three controllers on the paper's 3 s scenario with the
 //!   continuous plant, including building them and the traces.
 
@@ -108,6 +109,7 @@ fn models(c: &mut Criterion) {
     let leg = LegParams::paper_subject();
     let model = DiscreteModel::new(leg, PAPER_DT).unwrap();
     let plant = ContinuousPlant::new(leg, PAPER_DT, 1).unwrap();
+    let plant_default = ContinuousPlant::new(leg, PAPER_DT, DEFAULT_SUBSTEPS).unwrap();
     let x = State::from_array([0.2, -0.5, 1.0, -2.0]);
     let u = Vector2::new(10.0, -3.0);
     let mut g = c.benchmark_group("model");
@@ -120,6 +122,9 @@ fn models(c: &mut Criterion) {
     g.bench_function("continuous_step", |b| {
         b.iter(|| black_box(plant.step(black_box(&x), black_box(&u))))
     });
+    g.bench_function("continuous_step_default", |b| {
+        b.iter(|| black_box(plant_default.step(black_box(&x), black_box(&u))))
+    });
 }
 
 /// The paper's scenario as `Scenario.paper()` builds it, with the synthetic reference.
@@ -131,7 +136,7 @@ fn paper_scenario(controller: ControllerConfig) -> Scenario {
         nominal: leg,
         true_leg: leg,
         controller,
-        plant: PlantKind::Continuous { substeps: 1 },
+        plant: PlantKind::default(),
         disturbance: Disturbance::PAPER,
         x0,
         dt: PAPER_DT,

@@ -24,8 +24,8 @@
 use nalgebra::{Matrix2, Vector2};
 
 use crate::error::{Error, check};
-use crate::leg::{LegParams, State};
-use crate::math::neg_cos_quotient;
+use crate::leg::{Dynamics, LegParams, State};
+use crate::math::{neg_cos_quotient_with, sinc};
 
 /// The paper's sampling period, 1 ms.
 pub const PAPER_DT: f64 = 1e-3;
@@ -55,6 +55,7 @@ impl Affine {
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct DiscreteModel {
     leg: LegParams,
+    dynamics: Dynamics,
     dt: f64,
 }
 
@@ -64,7 +65,11 @@ impl DiscreteModel {
     pub fn new(leg: LegParams, dt: f64) -> Result<Self, Error> {
         leg.validate()?;
         check::positive("dt", dt)?;
-        Ok(Self { leg, dt })
+        Ok(Self {
+            leg,
+            dynamics: Dynamics::new(&leg),
+            dt,
+        })
     }
 
     /// The leg parameters.
@@ -86,10 +91,22 @@ impl DiscreteModel {
         q_next: &Vector2<f64>,
         qd: &Vector2<f64>,
     ) -> Vector2<f64> {
-        let dcos = -neg_cos_quotient(q[1], q_next[1] - q[1]);
+        let d2 = q_next[1] - q[1];
+        self.kinetic_quotient_with(q, d2, sinc(0.5 * d2), qd)
+    }
+
+    #[inline]
+    fn kinetic_quotient_with(
+        &self,
+        q: &Vector2<f64>,
+        d2: f64,
+        sinc2: f64,
+        qd: &Vector2<f64>,
+    ) -> Vector2<f64> {
+        let dcos = -neg_cos_quotient_with(q[1], d2, sinc2);
         Vector2::new(
             0.0,
-            self.leg.coupling() * dcos * (qd[0] * qd[0] + qd[0] * qd[1]),
+            self.dynamics.coupling * dcos * (qd[0] * qd[0] + qd[0] * qd[1]),
         )
     }
 
@@ -98,15 +115,31 @@ impl DiscreteModel {
     /// The symmetric average of the two coordinate orderings, so that
     /// `G · Δq = V(q_{k+1}) − V(q_k)` holds exactly.
     pub fn discrete_gravity(&self, q: &Vector2<f64>, q_next: &Vector2<f64>) -> Vector2<f64> {
-        let (a, b) = self.leg.gravity_coefficients();
         let d1 = q_next[0] - q[0];
         let d2 = q_next[1] - q[1];
-        let g1 = a * neg_cos_quotient(q[0], d1)
+        self.discrete_gravity_with(q, q_next, [d1, d2], [sinc(0.5 * d1), sinc(0.5 * d2)])
+    }
+
+    /// [`DiscreteModel::discrete_gravity`] with the steps `d` and `sinc(d/2)` given: each
+    /// `sinc` is shared by three quotients (and `sinc(d₂/2)` with the kinetic quotient).
+    #[inline]
+    fn discrete_gravity_with(
+        &self,
+        q: &Vector2<f64>,
+        q_next: &Vector2<f64>,
+        [d1, d2]: [f64; 2],
+        [s1, s2]: [f64; 2],
+    ) -> Vector2<f64> {
+        let (a, b) = self.dynamics.gravity;
+        let g1 = a * neg_cos_quotient_with(q[0], d1, s1)
             + 0.5
                 * b
-                * (neg_cos_quotient(q[0] + q[1], d1) + neg_cos_quotient(q[0] + q_next[1], d1));
-        let g2 =
-            0.5 * b * (neg_cos_quotient(q[0] + q[1], d2) + neg_cos_quotient(q_next[0] + q[1], d2));
+                * (neg_cos_quotient_with(q[0] + q[1], d1, s1)
+                    + neg_cos_quotient_with(q[0] + q_next[1], d1, s1));
+        let g2 = 0.5
+            * b
+            * (neg_cos_quotient_with(q[0] + q[1], d2, s2)
+                + neg_cos_quotient_with(q_next[0] + q[1], d2, s2));
         Vector2::new(g1, g2)
     }
 
@@ -116,11 +149,14 @@ impl DiscreteModel {
     pub fn affine(&self, x: &State) -> Affine {
         let t = self.dt;
         let q_next = x.q + x.qd * t;
-        let m_now = self.leg.mass_matrix(&x.q);
-        let m_next = self.leg.mass_matrix(&q_next);
+        let m_now = self.dynamics.mass_matrix(&x.q);
+        let m_next = self.dynamics.mass_matrix(&q_next);
         let m_next_inv = m_next.try_inverse().unwrap_or(Matrix2::repeat(f64::NAN));
+        let d = [q_next[0] - x.q[0], q_next[1] - x.q[1]];
+        let sincs = [sinc(0.5 * d[0]), sinc(0.5 * d[1])];
         let rhs = m_now * x.qd
-            + (self.kinetic_quotient(&x.q, &q_next, &x.qd) - self.discrete_gravity(&x.q, &q_next))
+            + (self.kinetic_quotient_with(&x.q, d[1], sincs[1], &x.qd)
+                - self.discrete_gravity_with(&x.q, &q_next, d, sincs))
                 * t;
         Affine {
             f: State {

@@ -13,7 +13,7 @@
 use nalgebra::{Matrix2, Vector2};
 
 use crate::error::{Error, check};
-use crate::math::{cos, sin};
+use crate::math::{angle_cos, angle_sin, angle_sin_cos};
 
 /// Largest accepted condition number of the inertia matrix. The controllers solve with
 /// `C1 b = T M⁻¹` at every step; beyond ~1e8 a solve loses half the double-precision
@@ -298,37 +298,31 @@ impl LegParams {
     /// evaluate it at the extremes `cos q2 = ±1` directly.
     #[inline]
     pub(crate) fn mass_matrix_from_cos(&self, cos_q2: f64) -> Matrix2<f64> {
-        let h = self.coupling() * cos_q2;
-        let m22 = self.m2 * self.lc2 * self.lc2 + self.i2;
-        let m11 =
-            self.m1 * self.lc1 * self.lc1 + self.i1 + self.m2 * self.l1 * self.l1 + m22 + 2.0 * h;
-        let m12 = m22 + h;
-        Matrix2::new(m11, m12, m12, m22)
+        Dynamics::new(self).mass_matrix_from_cos(cos_q2)
     }
 
     /// Inertia matrix `M(q)`; symmetric positive definite for valid parameters.
     pub fn mass_matrix(&self, q: &Vector2<f64>) -> Matrix2<f64> {
-        self.mass_matrix_from_cos(cos(q[1]))
+        Dynamics::new(self).mass_matrix(q)
     }
 
     /// Coriolis and centrifugal matrix `C(q, q̇)` in Christoffel form, so that
     /// `Ṁ − 2C` is skew-symmetric.
     pub fn coriolis(&self, q: &Vector2<f64>, qd: &Vector2<f64>) -> Matrix2<f64> {
-        let h = self.coupling() * sin(q[1]);
-        Matrix2::new(-h * qd[1], -h * (qd[0] + qd[1]), h * qd[0], 0.0)
+        coriolis_from(self.coupling() * angle_sin(q[1]), qd)
     }
 
     /// Gravity vector `G(q) = ∂V/∂q`.
     pub fn gravity(&self, q: &Vector2<f64>) -> Vector2<f64> {
         let (a, b) = self.gravity_coefficients();
-        let s12 = b * sin(q[0] + q[1]);
-        Vector2::new(a * sin(q[0]) + s12, s12)
+        let s12 = b * angle_sin(q[0] + q[1]);
+        Vector2::new(a * angle_sin(q[0]) + s12, s12)
     }
 
     /// Potential energy `V(q)`, zero with both COMs at hip height.
     pub fn potential(&self, q: &Vector2<f64>) -> f64 {
         let (a, b) = self.gravity_coefficients();
-        -a * cos(q[0]) - b * cos(q[0] + q[1])
+        -a * angle_cos(q[0]) - b * angle_cos(q[0] + q[1])
     }
 
     /// Kinetic energy `½ q̇ᵀ M(q) q̇`.
@@ -345,8 +339,68 @@ impl LegParams {
         qd: &Vector2<f64>,
         tau: &Vector2<f64>,
     ) -> Vector2<f64> {
-        let rhs = tau - self.coriolis(q, qd) * qd - self.gravity(q);
-        solve2(&self.mass_matrix(q), &rhs)
+        Dynamics::new(self).forward(q, qd, tau)
+    }
+}
+
+/// `C(q, q̇)` from `h = m2 l1 lc2 sin q2`.
+#[inline]
+fn coriolis_from(h: f64, qd: &Vector2<f64>) -> Matrix2<f64> {
+    Matrix2::new(-h * qd[1], -h * (qd[0] + qd[1]), h * qd[0], 0.0)
+}
+
+/// The leg's constant coefficients, computed once by the plants and models that evaluate
+/// the dynamics every step (the same expressions as [`LegParams`]'s methods, so the same
+/// bits).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(crate) struct Dynamics {
+    /// `m2 l1 lc2`.
+    pub coupling: f64,
+    /// `M22 = m2 lc2² + I2`.
+    m22: f64,
+    /// `M11` without its `2 m2 l1 lc2 cos q2` term.
+    m11_base: f64,
+    /// Gravity coefficients `(a, b)`, see [`LegParams::gravity`].
+    pub gravity: (f64, f64),
+}
+
+impl Dynamics {
+    #[inline]
+    pub fn new(p: &LegParams) -> Self {
+        let m22 = p.m2 * p.lc2 * p.lc2 + p.i2;
+        Self {
+            coupling: p.coupling(),
+            m22,
+            m11_base: p.m1 * p.lc1 * p.lc1 + p.i1 + p.m2 * p.l1 * p.l1 + m22,
+            gravity: p.gravity_coefficients(),
+        }
+    }
+
+    /// `M(q)` from `cos q2`.
+    #[inline]
+    pub fn mass_matrix_from_cos(&self, cos_q2: f64) -> Matrix2<f64> {
+        let h = self.coupling * cos_q2;
+        let m11 = self.m11_base + 2.0 * h;
+        let m12 = self.m22 + h;
+        Matrix2::new(m11, m12, m12, self.m22)
+    }
+
+    /// `M(q)`.
+    #[inline]
+    pub fn mass_matrix(&self, q: &Vector2<f64>) -> Matrix2<f64> {
+        self.mass_matrix_from_cos(angle_cos(q[1]))
+    }
+
+    /// `q̈ = M⁻¹ (τ − C q̇ − G)`, see [`LegParams::forward_dynamics`].
+    #[inline]
+    pub fn forward(&self, q: &Vector2<f64>, qd: &Vector2<f64>, tau: &Vector2<f64>) -> Vector2<f64> {
+        // One argument reduction for sin q2 and cos q2.
+        let (s2, c2) = angle_sin_cos(q[1]);
+        let (a, b) = self.gravity;
+        let s12 = b * angle_sin(q[0] + q[1]);
+        let g = Vector2::new(a * angle_sin(q[0]) + s12, s12);
+        let rhs = tau - coriolis_from(self.coupling * s2, qd) * qd - g;
+        solve2(&self.mass_matrix_from_cos(c2), &rhs)
     }
 }
 

@@ -1,7 +1,10 @@
 //! Scalar helpers shared by the model and the controllers.
 //!
 //! With the `std` feature the transcendental functions are the platform's; without it
-//! they come from `libm`, so the same controller code builds for firmware targets.
+//! they come from `libm`, so the same controller code builds for firmware targets. The
+//! sines and cosines of joint angles ([`angle_sin`], [`angle_cos`], [`angle_sin_cos`]),
+//! the bulk of the model's and the plant's cost, are libm's in both builds: faster for
+//! such arguments, and the same bits on firmware and desktop.
 
 // Thin one-line wrappers, documented by the module; they exist only to pick a backend.
 #[cfg(feature = "std")]
@@ -72,6 +75,30 @@ mod backend {
 
 pub use backend::{cos, exp, exp_m1, floor, powf, sin, sqrt};
 
+/// `sin` of a joint angle or a small angle difference: the model's hot path.
+///
+/// libm's algorithm (FreeBSD/musl, error below 1 ulp) in `std` and `no_std` builds alike.
+/// It is plain Rust, so it inlines; for the arguments the model sees (a few radians) it
+/// measured about twice the throughput of the platform's `sin` on x86-64 glibc
+/// (BENCHMARKS.md), and the model then gives the same bits on firmware and desktop. For
+/// large arguments (the disturbance's `sin k`) the platform's [`sin`] is faster.
+#[inline]
+pub fn angle_sin(x: f64) -> f64 {
+    libm::sin(x)
+}
+
+/// `cos` of a joint angle; see [`angle_sin`].
+#[inline]
+pub fn angle_cos(x: f64) -> f64 {
+    libm::cos(x)
+}
+
+/// `(sin x, cos x)` of a joint angle with one argument reduction; see [`angle_sin`].
+#[inline]
+pub fn angle_sin_cos(x: f64) -> (f64, f64) {
+    libm::sincos(x)
+}
+
 /// Sign function with `sgn(0) = 0`, as the paper's formulas use it.
 ///
 /// `f64::signum` returns `+1` for `+0.0`, which would inject a switching term of full
@@ -99,6 +126,55 @@ pub fn sin_pi(x: f64) -> f64 {
     if (n as i64) % 2 == 0 { s } else { -s }
 }
 
+/// An exponent `a` prepared once, so that `x^a` (x ≥ 0) takes the cheapest route:
+/// `sqrt` for `a = 1/2`, repeated multiplication for a whole `a` from 1 to 16, `powf`
+/// otherwise. The paper's `|s/ε|^(2m)` with `m = 2` and `|s|^α` with `α = 0.5` then cost a
+/// few multiplications instead of two `powf` calls; the results agree with `powf` to an ulp
+/// or two (`sqrt` is correctly rounded).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Power(PowerKind);
+
+#[derive(Debug, Clone, Copy, PartialEq)]
+enum PowerKind {
+    Sqrt,
+    Whole(u32),
+    Real(f64),
+}
+
+impl Power {
+    /// Prepares exponent `a`.
+    pub fn new(a: f64) -> Self {
+        Self(if a == 0.5 {
+            PowerKind::Sqrt
+        } else if (1.0..=16.0).contains(&a) && floor(a) == a {
+            PowerKind::Whole(a as u32)
+        } else {
+            PowerKind::Real(a)
+        })
+    }
+
+    /// `x^a` for `x ≥ 0` (NaN stays NaN).
+    #[inline]
+    pub fn of(&self, x: f64) -> f64 {
+        match self.0 {
+            PowerKind::Sqrt => sqrt(x),
+            PowerKind::Whole(n) => {
+                // Square and multiply, most significant bit first.
+                let mut acc = x;
+                let top = 31 - n.leading_zeros();
+                for bit in (0..top).rev() {
+                    acc *= acc;
+                    if n & (1 << bit) != 0 {
+                        acc *= x;
+                    }
+                }
+                acc
+            }
+            PowerKind::Real(a) => powf(x, a),
+        }
+    }
+}
+
 /// Signed power `|z|^a · sgn(z)`.
 ///
 /// The paper writes `z^β` with β = q/p a ratio of odd integers, which is real for
@@ -115,7 +191,7 @@ pub fn spow(z: f64, a: f64) -> f64 {
 /// accurate everywhere except at the removable point itself; no threshold is needed.
 #[inline]
 pub fn sinc(x: f64) -> f64 {
-    if x == 0.0 { 1.0 } else { sin(x) / x }
+    if x == 0.0 { 1.0 } else { angle_sin(x) / x }
 }
 
 /// Divided difference `-(cos(x + d) - cos x) / d = sin(x + d/2) · sinc(d/2)`.
@@ -124,7 +200,14 @@ pub fn sinc(x: f64) -> f64 {
 /// cancellation of `cos(x + d) - cos x` and finite at `d = 0` (NOTES item 5).
 #[inline]
 pub fn neg_cos_quotient(x: f64, d: f64) -> f64 {
-    sin(x + 0.5 * d) * sinc(0.5 * d)
+    neg_cos_quotient_with(x, d, sinc(0.5 * d))
+}
+
+/// [`neg_cos_quotient`] with `sinc(d/2)` given, for callers that share it between
+/// several quotients of the same step `d` (the result is the same to the bit).
+#[inline]
+pub fn neg_cos_quotient_with(x: f64, d: f64, sinc_half_d: f64) -> f64 {
+    angle_sin(x + 0.5 * d) * sinc_half_d
 }
 
 #[cfg(test)]
@@ -138,6 +221,23 @@ mod tests {
         assert_eq!(sgn(2.0), 1.0);
         assert_eq!(sgn(-1e-300), -1.0);
         assert!(sgn(f64::NAN).is_nan());
+    }
+
+    #[test]
+    fn prepared_powers_match_powf() {
+        for a in [0.5, 1.0, 2.0, 3.0, 4.0, 7.0, 16.0, 0.6, 2.5, 17.0] {
+            let p = Power::new(a);
+            for x in [0.0, 1e-300, 0.003, 0.7, 1.0, 3.5, 1e10] {
+                let (got, want) = (p.of(x), powf(x, a));
+                assert!(
+                    (got - want).abs() <= 4.0 * f64::EPSILON * want,
+                    "{x}^{a}: {got} vs {want}"
+                );
+            }
+            assert!(p.of(f64::NAN).is_nan());
+        }
+        assert_eq!(Power::new(4.0), Power(PowerKind::Whole(4)));
+        assert_eq!(Power::new(0.5), Power(PowerKind::Sqrt));
     }
 
     #[test]

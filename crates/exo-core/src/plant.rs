@@ -5,7 +5,7 @@ use nalgebra::Vector2;
 
 use crate::discrete::DiscreteModel;
 use crate::error::{Error, check};
-use crate::leg::{LegParams, State};
+use crate::leg::{Dynamics, LegParams, State};
 use crate::math::sin;
 
 /// An external disturbance torque added to the control torque at the joints.
@@ -170,6 +170,7 @@ impl Plant {
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct ContinuousPlant {
     leg: LegParams,
+    dynamics: Dynamics,
     dt: f64,
     substeps: u32,
 }
@@ -187,7 +188,12 @@ impl ContinuousPlant {
                 expected: "an integer >= 1",
             });
         }
-        Ok(Self { leg, dt, substeps })
+        Ok(Self {
+            leg,
+            dynamics: Dynamics::new(&leg),
+            dt,
+            substeps,
+        })
     }
 
     /// The true leg.
@@ -207,7 +213,7 @@ impl ContinuousPlant {
 
     #[inline]
     fn rk4(&self, x: &State, tau: &Vector2<f64>, h: f64) -> State {
-        let f = |q: &Vector2<f64>, qd: &Vector2<f64>| self.leg.forward_dynamics(q, qd, tau);
+        let f = |q: &Vector2<f64>, qd: &Vector2<f64>| self.dynamics.forward(q, qd, tau);
         let (q, v) = (x.q, x.qd);
         let a1 = f(&q, &v);
         let (q2, v2) = (q + v * (0.5 * h), v + a1 * (0.5 * h));

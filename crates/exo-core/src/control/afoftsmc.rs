@@ -19,7 +19,7 @@ use crate::discrete::DiscreteModel;
 use crate::error::{Error, check};
 use crate::fractional::{Fractional, FractionalKernel, MAX_MEMORY};
 use crate::leg::{LegParams, State};
-use crate::math::{exp_m1, powf, sgn, spow};
+use crate::math::{Power, exp_m1, sgn, spow};
 
 /// At which step the equivalent control evaluates the fractional term (NOTES item 10).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
@@ -144,6 +144,9 @@ pub struct Afoftsmc {
     gl: Fractional<2>,
     /// True when the newest GL sample is a prediction awaiting its measured value.
     predicted: bool,
+    /// `x^(2m)` and `x^α`, prepared once.
+    pow_2m: Power,
+    pow_alpha: Power,
 }
 
 impl Afoftsmc {
@@ -158,6 +161,8 @@ impl Afoftsmc {
             model,
             gl,
             predicted: false,
+            pow_2m: Power::new(2.0 * p.m),
+            pow_alpha: Power::new(p.alpha),
         })
     }
 
@@ -180,10 +185,10 @@ impl Afoftsmc {
         let t = self.model.dt();
         Vector2::from_fn(|i, _| {
             let si = s[i];
-            let p = -exp_m1(-powf((si / self.p.eps).abs(), 2.0 * self.p.m));
+            let p = -exp_m1(-self.pow_2m.of((si / self.p.eps).abs()));
             let q = 1.0 - self.p.sigma[i] * t;
             let phi = self.p.delta * si.abs();
-            p * q * si - t * p * phi * powf(si.abs(), self.p.alpha) * sgn(si)
+            p * q * si - t * p * phi * self.pow_alpha.of(si.abs()) * sgn(si)
         })
     }
 }
