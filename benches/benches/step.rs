@@ -11,11 +11,13 @@
 //!   `DEFAULT_SUBSTEPS` RK4 steps per period).
 //! - `scenario/paper_3x3000`: the three controllers on the paper's 3 s scenario with the
 //!   continuous plant, including building them and the traces.
+//! - `batch/paper_{controller}_x64`: 64 such runs of one controller through
+//!   `simulate_batch` on every core (criterion reports runs per second).
 
 use std::hint::black_box;
 
 use criterion::measurement::WallTime;
-use criterion::{BenchmarkGroup, Criterion, criterion_group, criterion_main};
+use criterion::{BenchmarkGroup, Criterion, Throughput, criterion_group, criterion_main};
 use exo_core::fractional::{GlOperator, SoeOperator};
 use exo_core::prelude::*;
 use nalgebra::Vector2;
@@ -164,5 +166,37 @@ fn scenario(c: &mut Criterion) {
     group.finish();
 }
 
-criterion_group!(benches, controllers, fractional, models, scenario);
+/// Runs per second of `simulate_batch` on the paper's scenario, each controller alone
+/// (a run = one controller, 3000 steps, default continuous plant).
+fn batch(c: &mut Criterion) {
+    let refs: Vec<State> = (0..=3000).map(reference).collect();
+    let mut group = c.benchmark_group("batch");
+    group.sample_size(10);
+    const RUNS: usize = 64;
+    group.throughput(Throughput::Elements(RUNS as u64));
+    for (name, cfg) in [
+        (
+            "afoftsmc",
+            ControllerConfig::Afoftsmc(AfoftsmcParams::default()),
+        ),
+        ("csmc", ControllerConfig::Csmc(CsmcParams::default())),
+        ("ftsmc", ControllerConfig::Ftsmc(FtsmcParams::default())),
+    ] {
+        let scenarios = vec![paper_scenario(cfg); RUNS];
+        let jobs: Vec<Job<'_>> = scenarios
+            .iter()
+            .map(|scenario| Job {
+                scenario,
+                safety: &Safety::NONE,
+                reference: &refs,
+            })
+            .collect();
+        group.bench_function(format!("paper_{name}_x{RUNS}"), |b| {
+            b.iter(|| black_box(simulate_batch(black_box(&jobs))))
+        });
+    }
+    group.finish();
+}
+
+criterion_group!(benches, controllers, fractional, models, scenario, batch);
 criterion_main!(benches);

@@ -38,7 +38,7 @@ from exoctl.scenario import (
     ReferenceSpec,
     Scenario,
 )
-from exoctl.simulation import Result, simulate
+from exoctl.simulation import Result, simulate, simulate_batch
 
 __all__ = [
     "ConfigError",
@@ -61,4 +61,5 @@ __all__ = [
     "metrics",
     "reference",
     "simulate",
+    "simulate_batch",
 ]

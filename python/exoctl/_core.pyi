@@ -4,7 +4,7 @@ Hand-written stub; checked with ``python -m mypy.stubtest exoctl._core``.
 """
 
 from collections.abc import Sequence
-from typing import final
+from typing import Any, final
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -23,6 +23,7 @@ __all__ = [
     "exoskeleton_limits",
     "integrate",
     "simulate",
+    "simulate_batch",
 ]
 
 __version__: str
@@ -174,3 +175,9 @@ def simulate(
     joint_min: Sequence[float] | None = None,
     joint_max: Sequence[float] | None = None,
 ) -> dict[str, _Array]: ...
+def simulate_batch(jobs: list[dict[str, Any]]) -> list[dict[str, _Array] | ExoError]:
+    """Run every job (one dict of ``simulate``'s keyword arguments each) on every core.
+
+    The GIL is released while the runs compute. Returns, in input order, each run's
+    result dict or, for a failed run, the exception ``simulate`` would raise (not raised).
+    """

@@ -8,8 +8,9 @@ Dynamics and control laws run in Rust (``exoctl._core.simulate``).
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
+from typing import Any, Literal, overload
 
 import numpy as np
 from numpy.typing import NDArray
@@ -18,7 +19,7 @@ from exoctl import _core
 from exoctl._validate import readonly
 from exoctl.scenario import Scenario
 
-__all__ = ["SERIES", "Result", "reference_trajectory", "simulate"]
+__all__ = ["SERIES", "Result", "reference_trajectory", "simulate", "simulate_batch"]
 
 #: The per-step series of a run, each of shape (2, N), in this order.
 SERIES = ("q", "qd", "q_ref", "qd_ref", "tau", "s", "disturbance")
@@ -146,6 +147,38 @@ def reference_trajectory(scenario: Scenario) -> tuple[Array, Array]:
     return series.position(t), series.velocity(t)
 
 
+def _core_kwargs(
+    scenario: Scenario, reference: tuple[Array, Array] | None = None
+) -> dict[str, Any]:
+    """The keyword arguments of ``exoctl._core.simulate`` for `scenario`."""
+    q_ref, qd_ref = reference_trajectory(scenario) if reference is None else reference
+    x_d0 = np.array([q_ref[0, 0], q_ref[1, 0], qd_ref[0, 0], qd_ref[1, 0]])
+    x0 = np.ascontiguousarray(x_d0 - np.asarray(scenario.initial_error, dtype=np.float64))
+    leg = scenario.leg.build()
+    true_leg = leg if scenario.true_leg is None else scenario.true_leg.build()
+    return {
+        "leg": leg,
+        "true_leg": true_leg,
+        "controller": scenario.controller,
+        "params": scenario.core_params(),
+        "plant": scenario.plant,
+        "substeps": scenario.substeps,
+        "q_ref": q_ref,
+        "qd_ref": qd_ref,
+        "x0": x0,
+        "dt": scenario.dt,
+        "disturbance": scenario.disturbance.kind,
+        "amplitude": scenario.disturbance.amplitude,
+        "frequency": scenario.disturbance.frequency,
+        **scenario.limits.to_core(),
+    }
+
+
+def _with_controller(exc: _core.ConfigError, scenario: Scenario) -> _core.ConfigError:
+    # The core checks the controller parameters' ranges; say which controller.
+    return _core.ConfigError(f"controller {scenario.controller!r}: {exc}")
+
+
 def simulate(scenario: Scenario) -> Result:
     """Run one closed-loop simulation.
 
@@ -166,32 +199,111 @@ def simulate(scenario: Scenario) -> Result:
         If the state, torque or sliding variable stops being finite; its ``partial``
         attribute holds the steps done (``Result.from_arrays(scenario, err.partial)``
         wraps them).
+    JointLimitError
+        If the scenario has a joint range and a joint leaves it (``partial`` as above).
     """
     if not isinstance(scenario, Scenario):
         raise TypeError(f"simulate() needs a Scenario, got {type(scenario).__name__}")
-    q_ref, qd_ref = reference_trajectory(scenario)
-    x_d0 = np.array([q_ref[0, 0], q_ref[1, 0], qd_ref[0, 0], qd_ref[1, 0]])
-    x0 = np.ascontiguousarray(x_d0 - np.asarray(scenario.initial_error, dtype=np.float64))
-    leg = scenario.leg.build()
-    true_leg = leg if scenario.true_leg is None else scenario.true_leg.build()
     try:
-        out = _core.simulate(
-            leg=leg,
-            true_leg=true_leg,
-            controller=scenario.controller,
-            params=scenario.core_params(),
-            plant=scenario.plant,
-            substeps=scenario.substeps,
-            q_ref=q_ref,
-            qd_ref=qd_ref,
-            x0=x0,
-            dt=scenario.dt,
-            disturbance=scenario.disturbance.kind,
-            amplitude=scenario.disturbance.amplitude,
-            frequency=scenario.disturbance.frequency,
-            **scenario.limits.to_core(),
-        )
+        out = _core.simulate(**_core_kwargs(scenario))
     except _core.ConfigError as exc:
-        # The core checks the controller parameters' ranges; say which controller.
-        raise _core.ConfigError(f"controller {scenario.controller!r}: {exc}") from None
+        raise _with_controller(exc, scenario) from None
     return Result.from_arrays(scenario, out)
+
+
+@overload
+def simulate_batch(
+    scenarios: Sequence[Scenario], *, on_error: Literal["raise"] = "raise"
+) -> list[Result]: ...
+@overload
+def simulate_batch(
+    scenarios: Sequence[Scenario], *, on_error: Literal["return"]
+) -> list[Result | _core.ExoError]: ...
+def simulate_batch(
+    scenarios: Sequence[Scenario], *, on_error: Literal["raise", "return"] = "raise"
+) -> list[Result] | list[Result | _core.ExoError]:
+    """Run many scenarios on every core, with the GIL released for the whole batch.
+
+    Each run is bit-identical to ``simulate(scenario)``; results come back in input order.
+    Scenarios that share a reference (same :class:`~exoctl.ReferenceSpec`, ``dt`` and
+    ``duration``) share one sampling of it.
+
+    Parameters
+    ----------
+    scenarios : sequence of Scenario
+        What to run.
+    on_error : {"raise", "return"}
+        What a run that fails does. ``"raise"`` (default): every run still completes,
+        then the exception of the first failing scenario is raised, as :func:`simulate`
+        would raise it (``DivergenceError``, ``JointLimitError`` or ``ConfigError``),
+        with its message prefixed by ``scenarios[i]:`` and two more attributes:
+        ``index`` (``i``) and ``results`` (the whole list as ``"return"`` gives it).
+        ``"return"``: no exception; a failed run's slot holds its exception instead of a
+        :class:`Result` (with ``partial`` results for a stopped run).
+
+    Returns
+    -------
+    list of Result
+        One per scenario (with ``on_error="return"``, a failed run's exception instead).
+
+    Raises
+    ------
+    TypeError
+        If an item is not a Scenario.
+    ConfigError, DivergenceError, JointLimitError
+        With ``on_error="raise"``, for the first failing scenario (see above).
+    OSError
+        If a reference file cannot be read.
+
+    Examples
+    --------
+    >>> import exoctl
+    >>> base = exoctl.Scenario.paper()
+    >>> runs = exoctl.simulate_batch([base.replace(controller=c) for c in ("csmc", "ftsmc")])
+    >>> [r.controller for r in runs], runs[0].q.shape
+    (['csmc', 'ftsmc'], (2, 3000))
+    """
+    if on_error not in ("raise", "return"):
+        raise ValueError(f'on_error must be "raise" or "return", got {on_error!r}')
+    scenarios = list(scenarios)
+    for i, sc in enumerate(scenarios):
+        if not isinstance(sc, Scenario):
+            raise TypeError(f"scenarios[{i}] is not a Scenario but a {type(sc).__name__}")
+    references: dict[tuple[Any, float, int], tuple[Array, Array]] = {}
+    jobs = []
+    for sc in scenarios:
+        key = (sc.reference, sc.dt, sc.n_steps)
+        if key not in references:
+            references[key] = reference_trajectory(sc)
+        jobs.append(_core_kwargs(sc, references[key]))
+    outcomes = _core.simulate_batch(jobs)
+    results: list[Result | _core.ExoError] = []
+    first_error: int | None = None
+    for i, (sc, out) in enumerate(zip(scenarios, outcomes, strict=True)):
+        if isinstance(out, BaseException):
+            if isinstance(out, _core.ConfigError):
+                out = _with_controller(out, sc)
+            results.append(out)
+            if first_error is None:
+                first_error = i
+        else:
+            results.append(Result.from_arrays(sc, out))
+    if first_error is None:
+        return results
+    if on_error == "return":
+        return results
+    exc = results[first_error]
+    assert isinstance(exc, _core.ExoError)
+    raise _annotated(exc, first_error, results) from None
+
+
+def _annotated(
+    exc: _core.ExoError, index: int, results: list[Result | _core.ExoError]
+) -> _core.ExoError:
+    """A copy of `exc` (same type and attributes) saying which scenario failed."""
+    new = type(exc)(f"scenarios[{index}]: {exc}")
+    for name, value in vars(exc).items():
+        setattr(new, name, value)
+    new.index = index  # type: ignore[attr-defined]
+    new.results = results  # type: ignore[attr-defined]
+    return new

@@ -64,5 +64,8 @@ pub mod prelude {
     pub use crate::leg::{LegParams, LinkMass, State};
     pub use crate::limits::{ActuatorLimits, JointRange, Limited};
     pub use crate::plant::{ContinuousPlant, DEFAULT_SUBSTEPS, Disturbance, Plant, PlantKind};
-    pub use crate::sim::{Safety, Scenario, Trace, run, run_guarded, simulate, simulate_with};
+    pub use crate::sim::{
+        Job, Outcome, Safety, Scenario, Trace, run, run_guarded, simulate, simulate_batch,
+        simulate_with,
+    };
 }

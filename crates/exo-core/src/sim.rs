@@ -342,6 +342,59 @@ pub fn simulate_with(
     }
 }
 
+/// One run of a batch: a scenario, its safety limits and its reference samples
+/// (`x_d(0..=N)`, as for [`simulate`]).
+#[derive(Debug, Clone, Copy)]
+pub struct Job<'a> {
+    /// What to run.
+    pub scenario: &'a Scenario,
+    /// Its limits ([`Safety::NONE`] for none).
+    pub safety: &'a Safety,
+    /// Its reference.
+    pub reference: &'a [State],
+}
+
+/// What one run of a batch produced.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Outcome {
+    /// The recorded steps: all of them, or those before the step that stopped the run.
+    pub trace: Trace,
+    /// `Ok`, or the error that refused ([`Error::InvalidParam`], …) or stopped
+    /// ([`Error::Diverged`], [`Error::JointLimit`]) the run.
+    pub result: Result<(), Error>,
+}
+
+impl Job<'_> {
+    /// Runs this job alone: [`simulate_with`] into a trace allocated here.
+    pub fn run(&self) -> Outcome {
+        let mut trace = Trace::new(self.reference.len().saturating_sub(1));
+        let result = simulate_with(self.scenario, self.safety, self.reference, &mut trace);
+        Outcome { trace, result }
+    }
+}
+
+/// Runs every job and returns the outcomes in input order. One failing job does not
+/// affect the others: its error is in its own [`Outcome`].
+///
+/// With the `parallel` feature the jobs run on the current rayon thread pool (the global
+/// one, a thread per core, unless called inside `ThreadPool::install`); without it, one
+/// after another. Every job is computed by the same sequential code ([`Job::run`]) on one
+/// thread, so each outcome is bit-identical to running that job alone, whatever the
+/// number of threads or the order in which they pick jobs up.
+pub fn simulate_batch(jobs: &[Job<'_>]) -> Vec<Outcome> {
+    #[cfg(feature = "parallel")]
+    {
+        use rayon::prelude::*;
+        // One job per task: jobs take a millisecond or more, so splitting finer than
+        // that costs nothing measurable and balances uneven run lengths.
+        jobs.par_iter().with_max_len(1).map(Job::run).collect()
+    }
+    #[cfg(not(feature = "parallel"))]
+    {
+        jobs.iter().map(Job::run).collect()
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -25,6 +25,7 @@ mod _core {
     #[pymodule_export]
     use crate::sim::{
         check_controller, controller_defaults, exoskeleton_limits, integrate, simulate,
+        simulate_batch,
     };
 
     #[pymodule_init]

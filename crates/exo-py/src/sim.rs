@@ -184,21 +184,36 @@ fn trace_to_dict<'py>(py: Python<'py>, mut tr: Trace) -> PyResult<Bound<'py, PyD
     Ok(d)
 }
 
-/// Runs one closed-loop simulation entirely in Rust, with the GIL released.
-#[pyfunction]
-#[pyo3(signature = (*, leg, true_leg, controller, params, plant, substeps, q_ref, qd_ref, x0, dt, disturbance, amplitude, frequency, max_torque = None, max_rate = None, joint_min = None, joint_max = None))]
+/// One run's inputs, converted and checked: what the core's runner takes.
+struct RunInputs {
+    scenario: Scenario,
+    safety: Safety,
+    reference: Vec<State>,
+}
+
+impl RunInputs {
+    fn job(&self) -> Job<'_> {
+        Job {
+            scenario: &self.scenario,
+            safety: &self.safety,
+            reference: &self.reference,
+        }
+    }
+}
+
+/// Converts `simulate`'s keyword arguments; shared with `simulate_batch`.
 #[allow(clippy::too_many_arguments)]
-pub fn simulate<'py>(
+fn run_inputs<'py>(
     py: Python<'py>,
     leg: PyLeg,
     true_leg: PyLeg,
     controller: &str,
-    params: Option<Bound<'py, PyDict>>,
+    params: Option<&Bound<'py, PyDict>>,
     plant: &str,
     substeps: u32,
-    q_ref: PyReadonlyArray2<'py, f64>,
-    qd_ref: PyReadonlyArray2<'py, f64>,
-    x0: PyReadonlyArray1<'py, f64>,
+    q_ref: &PyReadonlyArray2<'py, f64>,
+    qd_ref: &PyReadonlyArray2<'py, f64>,
+    x0: &PyReadonlyArray1<'py, f64>,
     dt: f64,
     disturbance: &str,
     amplitude: f64,
@@ -207,7 +222,7 @@ pub fn simulate<'py>(
     max_rate: Option<[f64; 2]>,
     joint_min: Option<[f64; 2]>,
     joint_max: Option<[f64; 2]>,
-) -> PyResult<Bound<'py, PyDict>> {
+) -> PyResult<RunInputs> {
     let joint_range = match (joint_min, joint_max) {
         (Some(min), Some(max)) => Some(JointRange { min, max }),
         (None, None) => None,
@@ -242,24 +257,214 @@ pub fn simulate<'py>(
     let scenario = Scenario {
         nominal: leg.0,
         true_leg: true_leg.0,
-        controller: config_from_dict(py, controller, params.as_ref())?,
+        controller: config_from_dict(py, controller, params)?,
         plant: plant_kind(py, plant, substeps)?,
         disturbance: self::disturbance(py, disturbance, amplitude, frequency)?,
         x0: State::from_array(x0),
         dt,
     };
-    let steps = reference.len().saturating_sub(1);
-    let (trace, outcome) = py.detach(move || {
-        let mut trace = Trace::new(steps);
-        let outcome = exo_core::sim::simulate_with(&scenario, &safety, &reference, &mut trace);
-        (trace, outcome)
-    });
-    match outcome {
-        Ok(()) => trace_to_dict(py, trace),
+    Ok(RunInputs {
+        scenario,
+        safety,
+        reference,
+    })
+}
+
+/// The Python form of an outcome: the trace dict, or the exception the run raises
+/// (`DivergenceError`/`JointLimitError` with the partial trace, `ConfigError`).
+fn outcome_to_py(py: Python<'_>, outcome: Outcome) -> Result<Bound<'_, PyDict>, PyErr> {
+    match outcome.result {
+        Ok(()) => trace_to_dict(py, outcome.trace),
         Err(e @ (exo_core::Error::Diverged { .. } | exo_core::Error::JointLimit { .. })) => {
-            let partial = trace_to_dict(py, trace)?;
+            let partial = trace_to_dict(py, outcome.trace)?;
             Err(stop_error(py, &e, Some(partial)))
         }
         Err(e) => Err(PyExoError(e).into()),
     }
+}
+
+/// Runs one closed-loop simulation entirely in Rust, with the GIL released.
+#[pyfunction]
+#[pyo3(signature = (*, leg, true_leg, controller, params, plant, substeps, q_ref, qd_ref, x0, dt, disturbance, amplitude, frequency, max_torque = None, max_rate = None, joint_min = None, joint_max = None))]
+#[allow(clippy::too_many_arguments)]
+pub fn simulate<'py>(
+    py: Python<'py>,
+    leg: PyLeg,
+    true_leg: PyLeg,
+    controller: &str,
+    params: Option<Bound<'py, PyDict>>,
+    plant: &str,
+    substeps: u32,
+    q_ref: PyReadonlyArray2<'py, f64>,
+    qd_ref: PyReadonlyArray2<'py, f64>,
+    x0: PyReadonlyArray1<'py, f64>,
+    dt: f64,
+    disturbance: &str,
+    amplitude: f64,
+    frequency: f64,
+    max_torque: Option<[f64; 2]>,
+    max_rate: Option<[f64; 2]>,
+    joint_min: Option<[f64; 2]>,
+    joint_max: Option<[f64; 2]>,
+) -> PyResult<Bound<'py, PyDict>> {
+    let inputs = run_inputs(
+        py,
+        leg,
+        true_leg,
+        controller,
+        params.as_ref(),
+        plant,
+        substeps,
+        &q_ref,
+        &qd_ref,
+        &x0,
+        dt,
+        disturbance,
+        amplitude,
+        frequency,
+        max_torque,
+        max_rate,
+        joint_min,
+        joint_max,
+    )?;
+    let outcome = py.detach(move || inputs.job().run());
+    outcome_to_py(py, outcome)
+}
+
+/// A required key of a batch job's dict.
+fn required<'py, T: FromPyObjectOwned<'py>>(
+    py: Python<'py>,
+    job: &Bound<'py, PyDict>,
+    index: usize,
+    key: &str,
+) -> PyResult<T> {
+    let value = job
+        .get_item(key)?
+        .ok_or_else(|| config_error(py, format!("jobs[{index}] lacks `{key}`")))?;
+    value.extract::<T>().map_err(|e| {
+        let e: PyErr = e.into();
+        config_error(py, format!("jobs[{index}]: `{key}`: {e}"))
+    })
+}
+
+/// An optional key (absent or None).
+fn optional<'py, T: FromPyObjectOwned<'py>>(
+    py: Python<'py>,
+    job: &Bound<'py, PyDict>,
+    index: usize,
+    key: &str,
+) -> PyResult<Option<T>> {
+    match job.get_item(key)? {
+        Some(v) if !v.is_none() => v.extract::<T>().map(Some).map_err(|e| {
+            let e: PyErr = e.into();
+            config_error(py, format!("jobs[{index}]: `{key}`: {e}"))
+        }),
+        _ => Ok(None),
+    }
+}
+
+/// The keys a batch job may have: `simulate`'s keyword arguments.
+const JOB_KEYS: [&str; 17] = [
+    "leg",
+    "true_leg",
+    "controller",
+    "params",
+    "plant",
+    "substeps",
+    "q_ref",
+    "qd_ref",
+    "x0",
+    "dt",
+    "disturbance",
+    "amplitude",
+    "frequency",
+    "max_torque",
+    "max_rate",
+    "joint_min",
+    "joint_max",
+];
+
+fn job_inputs<'py>(py: Python<'py>, index: usize, job: &Bound<'py, PyDict>) -> PyResult<RunInputs> {
+    for key in job.keys() {
+        let key: String = key.extract()?;
+        if !JOB_KEYS.contains(&key.as_str()) {
+            return Err(config_error(
+                py,
+                format!(
+                    "jobs[{index}]: unknown key `{key}` (allowed: {})",
+                    JOB_KEYS.join(", ")
+                ),
+            ));
+        }
+    }
+    let params: Option<Bound<'py, PyDict>> = optional(py, job, index, "params")?;
+    let controller: String = required(py, job, index, "controller")?;
+    let plant: String = required(py, job, index, "plant")?;
+    let disturbance: String = required(py, job, index, "disturbance")?;
+    run_inputs(
+        py,
+        required(py, job, index, "leg")?,
+        required(py, job, index, "true_leg")?,
+        &controller,
+        params.as_ref(),
+        &plant,
+        required(py, job, index, "substeps")?,
+        &required(py, job, index, "q_ref")?,
+        &required(py, job, index, "qd_ref")?,
+        &required(py, job, index, "x0")?,
+        required(py, job, index, "dt")?,
+        &disturbance,
+        required(py, job, index, "amplitude")?,
+        required(py, job, index, "frequency")?,
+        optional(py, job, index, "max_torque")?,
+        optional(py, job, index, "max_rate")?,
+        optional(py, job, index, "joint_min")?,
+        optional(py, job, index, "joint_max")?,
+    )
+    .map_err(|e| {
+        // Say which job a configuration error belongs to.
+        if e.is_instance_of::<crate::errors::ExoError>(py) {
+            config_error(py, format!("jobs[{index}]: {}", e.value(py)))
+        } else {
+            e
+        }
+    })
+}
+
+/// Jobs per GIL-free stretch: between stretches the batch checks for Ctrl-C. A stretch
+/// is tens of milliseconds on two cores for the paper's 3 s runs.
+const CHUNK: usize = 64;
+
+/// Runs many closed-loop simulations on every core, with the GIL released.
+///
+/// `jobs` holds one dict per run with `simulate`'s keyword arguments. Returns, in input
+/// order, each run's result dict, or for a run that failed the exception `simulate`
+/// would raise (not raised: a `DivergenceError`/`JointLimitError` carrying its partial
+/// results, or a `ConfigError`). Inputs that cannot be converted raise `ConfigError`
+/// naming the job before anything runs. Each run is bit-identical to `simulate`.
+#[pyfunction]
+pub fn simulate_batch<'py>(
+    py: Python<'py>,
+    jobs: Vec<Bound<'py, PyDict>>,
+) -> PyResult<Vec<Bound<'py, PyAny>>> {
+    let inputs = jobs
+        .iter()
+        .enumerate()
+        .map(|(i, job)| job_inputs(py, i, job))
+        .collect::<PyResult<Vec<_>>>()?;
+    let mut out = Vec::with_capacity(inputs.len());
+    for chunk in inputs.chunks(CHUNK) {
+        py.check_signals()?;
+        let outcomes = py.detach(|| {
+            let jobs: Vec<Job<'_>> = chunk.iter().map(RunInputs::job).collect();
+            exo_core::sim::simulate_batch(&jobs)
+        });
+        for outcome in outcomes {
+            out.push(match outcome_to_py(py, outcome) {
+                Ok(d) => d.into_any(),
+                Err(e) => e.into_value(py).into_bound(py).into_any(),
+            });
+        }
+    }
+    Ok(out)
 }

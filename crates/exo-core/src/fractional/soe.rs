@@ -68,6 +68,7 @@ use alloc::vec::Vec;
 use super::{MAX_MEMORY, dot, gl_weights};
 use crate::error::{Error, check};
 use crate::math::{exp, exp_m1, powf, sin_pi};
+use crate::simd::{self, LANES, SoeCoefficients, SoeInput};
 
 /// Default exact window `n₀`: lags `0..n₀` use the exact weights.
 pub const DEFAULT_SOE_WINDOW: usize = 32;
@@ -331,28 +332,35 @@ impl<const C: usize> SoeOperator<C> {
             Fit::new(lambda, n0, memory)
         };
         let e = tail as f64;
+        // Padded with inert states (all coefficients 0) to a multiple of the SIMD lanes.
+        let padded = fit.nodes.len().div_ceil(LANES) * LANES;
+        let pad = |v: Vec<f64>| -> Box<[f64]> {
+            let mut v = v;
+            v.resize(padded, 0.0);
+            v.into_boxed_slice()
+        };
         let coef = Coefficients {
-            rate: fit.nodes.iter().map(|&t| exp(-t)).collect(),
-            enter: fit
+            rate: pad(fit.nodes.iter().map(|&t| exp(-t)).collect()),
+            enter: pad(fit
                 .nodes
                 .iter()
                 .map(|&t| match fit.form {
                     Form::Decay => 1.0,
                     Form::Complement => -exp_m1(-t),
                 })
-                .collect(),
-            leave: fit
+                .collect()),
+            leave: pad(fit
                 .nodes
                 .iter()
                 .map(|&t| match fit.form {
                     Form::Decay => exp(-e * t),
                     Form::Complement => -exp_m1(-e * t),
                 })
-                .collect(),
-            gamma: fit.gamma.clone(),
+                .collect()),
+            gamma: pad(fit.gamma.to_vec()),
             e_pow: core::array::from_fn(|q| powi(e, q)),
         };
-        let m = fit.nodes.len();
+        let m = padded;
         Ok(Self {
             lambda,
             memory,
@@ -510,29 +518,52 @@ impl<const C: usize> SoeOperator<C> {
 
         let coef = &self.coef;
         let form = self.fit.form;
+        let mut input = [SoeInput {
+            enter: 0.0,
+            enter_shadow: 0.0,
+            leave: 0.0,
+        }; C];
         for c in 0..C {
             let (qm, qs) = (self.main.moments[c], self.shadow.moments[c]);
             // (A) feeds x_in into every exponential, (B) the old Q₀.
-            let (v_main, v_shadow) = match form {
-                Form::Decay => (x_in[c], x_in[c]),
-                Form::Complement => (qm[0], qs[0]),
+            input[c] = SoeInput {
+                enter: if form == Form::Decay { x_in[c] } else { qm[0] },
+                enter_shadow: if form == Form::Decay { x_in[c] } else { qs[0] },
+                leave: x_out[c],
             };
-            let xo = x_out[c];
-            let main = &mut self.main.exp[c * m..][..m];
-            let shadow = &mut self.shadow.exp[c * m..][..m];
-            for ((((y, s), &r), &a), &b) in main
-                .iter_mut()
-                .zip(shadow.iter_mut())
-                .zip(coef.rate.iter())
-                .zip(coef.enter.iter())
-                .zip(coef.leave.iter())
-            {
-                *y = r * *y + a * v_main - b * xo;
-                *s = r * *s + a * v_shadow;
-            }
-            self.main.moments[c] = advance_moments(&qm, x_in[c], xo, &coef.e_pow);
+            self.main.moments[c] = advance_moments(&qm, x_in[c], x_out[c], &coef.e_pow);
             self.shadow.moments[c] = advance_moments(&qs, x_in[c], 0.0, &coef.e_pow);
         }
+        let k = SoeCoefficients {
+            rate: &coef.rate,
+            enter: &coef.enter,
+            leave: &coef.leave,
+            gamma: &coef.gamma,
+        };
+        let exps: [f64; C] = if C == 2 {
+            // Both channels in one fused, vectorised pass (update and weighted sum).
+            let (y0, y1) = self.main.exp.split_at_mut(m);
+            let (s0, s1) = self.shadow.exp.split_at_mut(m);
+            let d = simd::soe_step(k, [y0, y1], [s0, s1], [input[0], input[C - 1]]);
+            core::array::from_fn(|c| d[c])
+        } else {
+            // The same operations in the same order, one channel at a time.
+            for (c, i) in input.iter().enumerate() {
+                let main = &mut self.main.exp[c * m..][..m];
+                let shadow = &mut self.shadow.exp[c * m..][..m];
+                for ((((y, sh), &r), &a), &b) in main
+                    .iter_mut()
+                    .zip(shadow.iter_mut())
+                    .zip(k.rate)
+                    .zip(k.enter)
+                    .zip(k.leave)
+                {
+                    *y = (r * *y + a * i.enter) - b * i.leave;
+                    *sh = r * *sh + a * i.enter_shadow;
+                }
+            }
+            core::array::from_fn(|c| simd::dot1(k.gamma, &self.main.exp[c * m..][..m]))
+        };
 
         self.epoch += 1;
         if self.epoch == e {
@@ -543,12 +574,16 @@ impl<const C: usize> SoeOperator<C> {
             self.epoch = 0;
         }
 
-        let states: [&[f64]; C] = core::array::from_fn(|c| &self.main.exp[c * m..][..m]);
-        let exps = dot(&coef.gamma, states);
         let poly = &self.fit.poly;
         core::array::from_fn(|c| {
             let q = &self.main.moments[c];
-            exps[c] + (((poly[3] * q[3] + poly[2] * q[2]) + poly[1] * q[1]) + poly[0] * q[0])
+            let e = if self.epoch == 0 {
+                // Just swapped: the weighted sum must come from the new main states.
+                simd::dot1(k.gamma, &self.main.exp[c * m..][..m])
+            } else {
+                exps[c]
+            };
+            e + (((poly[3] * q[3] + poly[2] * q[2]) + poly[1] * q[1]) + poly[0] * q[0])
         })
     }
 }

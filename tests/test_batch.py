@@ -1,0 +1,147 @@
+"""exoctl.simulate_batch: bit-identical to exoctl.simulate, input order, failures, GIL."""
+
+from __future__ import annotations
+
+import threading
+
+import numpy as np
+import pytest
+
+import exoctl
+from exoctl import _core
+from exoctl.scenario import DisturbanceSpec, LegSpec, LimitsSpec, ReferenceSpec, Scenario
+from exoctl.simulation import SERIES, _core_kwargs
+
+KEYS = ("t", *SERIES)
+
+
+def _mixed() -> list[Scenario]:
+    """Every controller, both plants, gains, the SOE kernel, limits, model mismatch,
+    another reference and another duration."""
+    base = Scenario.paper().replace(duration=0.6)
+    return [
+        base,
+        base.replace(controller="csmc"),
+        base.replace(controller="ftsmc", plant="discrete"),
+        base.replace(controller="csmc", params={"q_c": 15.0}),
+        base.replace(params={"memory": 700, "fractional_kernel": "soe"}),
+        base.replace(controller="ftsmc", limits=LimitsSpec(max_torque=(40.0, 20.0))),
+        base.replace(true_leg=LegSpec(body_mass=80.0)),
+        base.replace(reference=ReferenceSpec(harmonics=6), disturbance=DisturbanceSpec.none()),
+        base.replace(duration=0.25, substeps=3),
+        base.replace(controller="csmc"),
+    ]
+
+
+def _assert_same(a: exoctl.Result, b: exoctl.Result) -> None:
+    assert a.scenario == b.scenario
+    for key in KEYS:
+        x, y = getattr(a, key), getattr(b, key)
+        assert x.shape == y.shape and x.dtype == y.dtype, key
+        assert np.array_equal(x.view(np.uint64), y.view(np.uint64)), key
+
+
+def test_batch_is_bit_identical_to_single_runs_in_order() -> None:
+    scenarios = _mixed()
+    batch = exoctl.simulate_batch(scenarios)
+    assert len(batch) == len(scenarios)
+    for sc, got in zip(scenarios, batch, strict=True):
+        assert isinstance(got, exoctl.Result)
+        _assert_same(got, exoctl.simulate(sc))
+    # Results are independent arrays, not views of one another.
+    assert not np.shares_memory(batch[1].q, batch[9].q)
+    assert exoctl.simulate_batch([]) == []
+
+
+def test_batch_accepts_any_sequence_and_rejects_non_scenarios() -> None:
+    sc = Scenario.paper().replace(duration=0.05, controller="csmc")
+    (got,) = exoctl.simulate_batch((sc,))
+    _assert_same(got, exoctl.simulate(sc))
+    with pytest.raises(TypeError, match=r"scenarios\[1\]"):
+        exoctl.simulate_batch([sc, "paper"])  # type: ignore[list-item]
+    with pytest.raises(ValueError, match="on_error"):
+        exoctl.simulate_batch([sc], on_error="ignore")  # type: ignore[call-overload]
+
+
+def _with_failures() -> list[Scenario]:
+    base = Scenario.paper().replace(duration=0.3)
+    return [
+        base.replace(controller="csmc"),
+        # Overflows the state in the first step.
+        base.replace(disturbance=DisturbanceSpec(kind="paper", amplitude=1e308)),
+        base.replace(controller="ftsmc"),
+        # Leaves a narrow knee range at once.
+        base.replace(limits=LimitsSpec(joint_min=(-1.0, -0.01), joint_max=(1.0, 0.01))),
+    ]
+
+
+def test_first_failure_is_raised_after_every_run_finished() -> None:
+    scenarios = _with_failures()
+    with pytest.raises(exoctl.DivergenceError, match=r"^scenarios\[1\]: ") as info:
+        exoctl.simulate_batch(scenarios)
+    err = info.value
+    assert err.index == 1  # type: ignore[attr-defined]
+    single = pytest.raises(exoctl.DivergenceError)
+    with single as one:
+        exoctl.simulate(scenarios[1])
+    assert (err.step, err.t) == (one.value.step, one.value.t)
+    for key in KEYS:
+        assert np.array_equal(err.partial[key], one.value.partial[key])
+    results = err.results  # type: ignore[attr-defined]
+    assert isinstance(results[0], exoctl.Result) and isinstance(results[2], exoctl.Result)
+    _assert_same(results[2], exoctl.simulate(scenarios[2]))
+    assert isinstance(results[1], exoctl.DivergenceError)
+    assert isinstance(results[3], exoctl.JointLimitError)
+
+
+def test_failures_can_be_returned_in_place() -> None:
+    scenarios = _with_failures()
+    results = exoctl.simulate_batch(scenarios, on_error="return")
+    assert [type(r).__name__ for r in results] == [
+        "Result",
+        "DivergenceError",
+        "Result",
+        "JointLimitError",
+    ]
+    stop = results[3]
+    assert isinstance(stop, exoctl.JointLimitError)
+    with pytest.raises(exoctl.JointLimitError) as one:
+        exoctl.simulate(scenarios[3])
+    assert (stop.step, stop.joint, stop.q) == (one.value.step, one.value.joint, one.value.q)
+    partial = exoctl.Result.from_arrays(scenarios[3], stop.partial)
+    assert partial.n_steps == stop.step
+
+
+def test_core_batch_reports_bad_jobs_by_index() -> None:
+    sc = Scenario.paper().replace(duration=0.05)
+    good = _core_kwargs(sc)
+    with pytest.raises(_core.ConfigError, match=r"jobs\[1\] lacks `dt`"):
+        _core.simulate_batch([good, {k: v for k, v in good.items() if k != "dt"}])
+    with pytest.raises(_core.ConfigError, match=r"jobs\[0\]: unknown key `speed`"):
+        _core.simulate_batch([{**good, "speed": 1}])
+    with pytest.raises(_core.ConfigError, match=r"jobs\[0\]: .*plant"):
+        _core.simulate_batch([{**good, "plant": "opensim"}])
+    # A range error the core finds when it builds the run stays in that run's slot.
+    bad_gain = {**good, "controller": "csmc", "params": {"q_c": -1.0}}
+    (out,) = _core.simulate_batch([bad_gain])
+    assert isinstance(out, _core.ConfigError) and "q_c" in str(out)
+
+
+def test_batch_releases_the_gil_while_it_computes() -> None:
+    # While the core computes, another Python thread keeps running. If the GIL were held,
+    # the counter could only advance before the call starts and after it returns.
+    jobs = [_core_kwargs(Scenario.paper().replace(controller="afoftsmc"))] * 96
+    started = threading.Event()
+
+    def work() -> None:
+        started.set()
+        _core.simulate_batch(jobs)
+
+    thread = threading.Thread(target=work)
+    thread.start()
+    started.wait()
+    count = 0
+    while thread.is_alive():
+        count += 1
+    thread.join()
+    assert count > 100_000, count
