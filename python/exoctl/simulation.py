@@ -204,8 +204,9 @@ def simulate(scenario: Scenario) -> Result:
     """
     if not isinstance(scenario, Scenario):
         raise TypeError(f"simulate() needs a Scenario, got {type(scenario).__name__}")
+    kwargs = _core_kwargs(scenario)
     try:
-        out = _core.simulate(**_core_kwargs(scenario))
+        out = _core.simulate(**kwargs)
     except _core.ConfigError as exc:
         raise _with_controller(exc, scenario) from None
     return Result.from_arrays(scenario, out)
