@@ -18,12 +18,14 @@ __all__ = [
     "JointLimitError",
     "Leg",
     "__version__",
+    "batch_threads",
     "check_controller",
     "controller_defaults",
     "exoskeleton_limits",
     "integrate",
     "simulate",
     "simulate_batch",
+    "step_latencies",
 ]
 
 __version__: str
@@ -181,3 +183,10 @@ def simulate_batch(jobs: list[dict[str, Any]]) -> list[dict[str, _Array] | ExoEr
     The GIL is released while the runs compute. Returns, in input order, each run's
     result dict or, for a failed run, the exception ``simulate`` would raise (not raised).
     """
+
+def step_latencies(job: dict[str, Any], repeats: int = 1) -> _Array:
+    """Wall time of each ``Controller::step`` of `job`'s closed loop, ns (Rust-side clock,
+    its own cost subtracted), for `repeats` runs: shape ``(repeats * N,)``."""
+
+def batch_threads() -> int:
+    """Threads ``simulate_batch`` runs on (one per core unless ``RAYON_NUM_THREADS``)."""

@@ -13,6 +13,9 @@ writes to DIR (default ``out/paper``):
 ``exoctl run SCENARIO.toml [--out DIR]`` runs one scenario file and writes the same kinds
 of files (default DIR ``out/<file stem>``). Every file is written atomically.
 
+``exoctl bench [--json]`` measures per-step latency and runs per second on this computer
+(:mod:`exoctl.bench`).
+
 Exit status: 0 on success; 2 for invalid input (bad arguments, an unreadable or invalid
 scenario or reference file, rejected parameters; message on stderr, no traceback); 3 if
 a simulation diverged; 1 if an output file cannot be written; 130 on Ctrl-C.
@@ -31,6 +34,7 @@ from pathlib import Path
 import numpy as np
 
 from exoctl import __version__, metrics, paper
+from exoctl import bench as _bench
 from exoctl._core import ConfigError, DivergenceError
 from exoctl._io import atomic_write
 from exoctl.scenario import CONTROLLERS, PLANTS, Scenario
@@ -77,6 +81,8 @@ def _parser() -> argparse.ArgumentParser:
     r = sub.add_parser("run", help="run one scenario file", description="Run a scenario file.")
     r.add_argument("scenario", type=Path, metavar="SCENARIO.toml")
     r.add_argument("--out", type=Path, default=None, help="output directory (default out/STEM)")
+
+    _bench.add_subparser(sub)
     return parser
 
 
@@ -255,7 +261,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         The exit status (see the module docstring).
     """
     args = _parser().parse_args(argv)
-    command = {"paper": _cmd_paper, "run": _cmd_run}[args.command]
+    command = {"paper": _cmd_paper, "run": _cmd_run, "bench": _bench.command}[args.command]
     try:
         return command(args)
     except _FailureError as exc:

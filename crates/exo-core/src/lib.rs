@@ -12,7 +12,8 @@
 //! - [`control`]: CSMC (49–50), FTSMC (51–52) and AFOFTSMC (15–21), allocation-free steps.
 //! - [`plant`]: the discrete model and a continuous RK4 plant; the paper's disturbance.
 //! - [`limits`]: actuator torque and rate limits, joint-range safe stop.
-//! - [`sim`]: the closed-loop runner.
+//! - [`sim`]: the closed-loop runner, and batches of runs on every core (`parallel`).
+//! - `timing` (with `std`): per-step latency of a controller in a closed loop.
 //!
 //! The crate is `no_std` + `alloc` with default features off, so the controllers can run
 //! in exoskeleton firmware; allocation happens only in constructors.
@@ -49,6 +50,8 @@ pub mod math;
 pub mod plant;
 pub mod sim;
 mod simd;
+#[cfg(feature = "std")]
+pub mod timing;
 
 pub use error::Error;
 
@@ -66,6 +69,6 @@ pub mod prelude {
     pub use crate::plant::{ContinuousPlant, DEFAULT_SUBSTEPS, Disturbance, Plant, PlantKind};
     pub use crate::sim::{
         Job, Outcome, Safety, Scenario, Trace, run, run_guarded, simulate, simulate_batch,
-        simulate_with,
+        simulate_batch_map, simulate_with,
     };
 }

@@ -6,7 +6,7 @@ use alloc::vec::Vec;
 
 use nalgebra::Vector2;
 
-use crate::control::{Controller, ControllerConfig};
+use crate::control::{AnyController, Controller, ControllerConfig};
 use crate::error::{Error, check};
 use crate::leg::{LegParams, State};
 use crate::limits::{ActuatorLimits, JointRange, Limited};
@@ -105,6 +105,16 @@ impl Trace {
     /// Steps the buffers hold.
     pub fn capacity(&self) -> usize {
         self.capacity
+    }
+
+    /// Joint `j`'s recorded samples of a two-channel series of this trace (`self.q`,
+    /// `self.tau`, …): `series[j * capacity .. j * capacity + len]`.
+    ///
+    /// # Panics
+    /// If `j > 1` or `series` is shorter than `2 * capacity`.
+    pub fn joint<'a>(&self, series: &'a [f64], j: usize) -> &'a [f64] {
+        assert!(j < 2, "a trace series has two joints");
+        &series[j * self.capacity..][..self.len]
     }
 
     /// Steps recorded (all of them unless the run diverged).
@@ -315,6 +325,26 @@ pub fn simulate_with(
     reference: &[State],
     out: &mut Trace,
 ) -> Result<(), Error> {
+    let (controller, plant) = prepare(scenario, safety, reference)?;
+    let range = safety.joint_range.as_ref();
+    let (d, x0, dt) = (&scenario.disturbance, scenario.x0, scenario.dt);
+    if safety.actuator.is_none() {
+        // No wrapper at all: the paper reproduction runs the bare controller.
+        let mut c = controller;
+        run_guarded(&mut c, &plant, reference, d, x0, dt, range, out)
+    } else {
+        let mut c = Limited::new(controller, safety.actuator, dt)?;
+        run_guarded(&mut c, &plant, reference, d, x0, dt, range, out)
+    }
+}
+
+/// Validates a run's inputs and builds its controller and plant (shared by
+/// [`simulate_with`] and the timing runner).
+pub(crate) fn prepare(
+    scenario: &Scenario,
+    safety: &Safety,
+    reference: &[State],
+) -> Result<(AnyController, Plant), Error> {
     safety.validate()?;
     check::positive("dt", scenario.dt)?;
     scenario.disturbance.validate()?;
@@ -330,16 +360,7 @@ pub fn simulate_with(
     }
     let controller = scenario.controller.build(scenario.nominal, scenario.dt)?;
     let plant = Plant::new(scenario.plant, scenario.true_leg, scenario.dt)?;
-    let range = safety.joint_range.as_ref();
-    let (d, x0, dt) = (&scenario.disturbance, scenario.x0, scenario.dt);
-    if safety.actuator.is_none() {
-        // No wrapper at all: the paper reproduction runs the bare controller.
-        let mut c = controller;
-        run_guarded(&mut c, &plant, reference, d, x0, dt, range, out)
-    } else {
-        let mut c = Limited::new(controller, safety.actuator, dt)?;
-        run_guarded(&mut c, &plant, reference, d, x0, dt, range, out)
-    }
+    Ok((controller, plant))
 }
 
 /// One run of a batch: a scenario, its safety limits and its reference samples
@@ -367,9 +388,73 @@ pub struct Outcome {
 impl Job<'_> {
     /// Runs this job alone: [`simulate_with`] into a trace allocated here.
     pub fn run(&self) -> Outcome {
-        let mut trace = Trace::new(self.reference.len().saturating_sub(1));
+        let mut trace = Trace::new(self.steps());
         let result = simulate_with(self.scenario, self.safety, self.reference, &mut trace);
         Outcome { trace, result }
+    }
+
+    /// Control steps of this job: `reference.len() − 1`.
+    pub fn steps(&self) -> usize {
+        self.reference.len().saturating_sub(1)
+    }
+
+    /// Runs this job into `scratch` (replaced by a larger trace if it is too small) and
+    /// returns `extract(&scratch, result)`.
+    pub fn run_into<T>(
+        &self,
+        scratch: &mut Trace,
+        extract: impl FnOnce(&Trace, Result<(), Error>) -> T,
+    ) -> T {
+        if scratch.capacity() < self.steps() {
+            *scratch = Trace::new(self.steps());
+        }
+        let result = simulate_with(self.scenario, self.safety, self.reference, scratch);
+        extract(scratch, result)
+    }
+}
+
+/// [`simulate_batch`] for callers that keep only part of each trace: every job runs into
+/// a scratch trace reused by its thread, and `extract(&trace, result)` turns it into the
+/// `T` returned for that job, in input order. A trace of a few hundred kilobytes per run
+/// is then written into memory the thread already has instead of freshly mapped pages
+/// (on the benchmark machine the page faults of fresh traces cost about a sixth of a
+/// paper run). The runs are computed exactly as by [`simulate_batch`].
+pub fn simulate_batch_map<T, F>(jobs: &[Job<'_>], extract: F) -> Vec<T>
+where
+    T: Send,
+    F: Fn(&Trace, Result<(), Error>) -> T + Sync,
+{
+    #[cfg(feature = "parallel")]
+    {
+        use rayon::prelude::*;
+        use std::cell::RefCell;
+        std::thread_local! {
+            static SCRATCH: RefCell<Trace> = RefCell::new(Trace::new(0));
+        }
+        jobs.par_iter()
+            .with_max_len(1)
+            .map(|job| SCRATCH.with(|s| job.run_into(&mut s.borrow_mut(), &extract)))
+            .collect()
+    }
+    #[cfg(not(feature = "parallel"))]
+    {
+        let mut scratch = Trace::new(0);
+        jobs.iter()
+            .map(|job| job.run_into(&mut scratch, &extract))
+            .collect()
+    }
+}
+
+/// How many threads [`simulate_batch`] runs on here: rayon's current pool (a thread per
+/// core unless `RAYON_NUM_THREADS` says otherwise) with `parallel`, else 1.
+pub fn batch_threads() -> usize {
+    #[cfg(feature = "parallel")]
+    {
+        rayon::current_num_threads()
+    }
+    #[cfg(not(feature = "parallel"))]
+    {
+        1
     }
 }
 

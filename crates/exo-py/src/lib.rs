@@ -24,8 +24,8 @@ mod _core {
     use crate::leg::PyLeg;
     #[pymodule_export]
     use crate::sim::{
-        check_controller, controller_defaults, exoskeleton_limits, integrate, simulate,
-        simulate_batch,
+        batch_threads, check_controller, controller_defaults, exoskeleton_limits, integrate,
+        simulate, simulate_batch, step_latencies,
     };
 
     #[pymodule_init]

@@ -5,6 +5,7 @@ use numpy::ndarray::{Array1, Array2, ArrayView2};
 use numpy::{IntoPyArray, PyReadonlyArray1, PyReadonlyArray2};
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
+use std::sync::Arc;
 
 use crate::errors::{PyExoError, config_error, stop_error};
 use crate::leg::PyLeg;
@@ -184,11 +185,42 @@ fn trace_to_dict<'py>(py: Python<'py>, mut tr: Trace) -> PyResult<Bound<'py, PyD
     Ok(d)
 }
 
+/// Converted references, keyed by the addresses and shape of their arrays: the jobs of a
+/// batch usually share one reference, converted (and later returned) once.
+#[derive(Default)]
+struct References {
+    seen: Vec<(RefKey, Arc<[State]>)>,
+}
+
+/// Addresses of the angle and velocity arrays and their length.
+type RefKey = (usize, usize, usize);
+
+impl References {
+    fn get(
+        &mut self,
+        py: Python<'_>,
+        q: &PyReadonlyArray2<'_, f64>,
+        qd: &PyReadonlyArray2<'_, f64>,
+    ) -> PyResult<Arc<[State]>> {
+        // The arrays stay alive (and unchanged: they are borrowed read-only) for the whole
+        // call, so their addresses identify them.
+        let (q, qd) = (q.as_array(), qd.as_array());
+        let key = (q.as_ptr() as usize, qd.as_ptr() as usize, q.len());
+        if let Some((_, r)) = self.seen.iter().find(|(k, _)| *k == key) {
+            return Ok(Arc::clone(r));
+        }
+        let r: Arc<[State]> = reference_states(py, q, qd)?.into();
+        self.seen.push((key, Arc::clone(&r)));
+        Ok(r)
+    }
+}
+
 /// One run's inputs, converted and checked: what the core's runner takes.
 struct RunInputs {
     scenario: Scenario,
     safety: Safety,
-    reference: Vec<State>,
+    /// Shared by the jobs of a batch that pass the same reference arrays.
+    reference: Arc<[State]>,
 }
 
 impl RunInputs {
@@ -222,6 +254,7 @@ fn run_inputs<'py>(
     max_rate: Option<[f64; 2]>,
     joint_min: Option<[f64; 2]>,
     joint_max: Option<[f64; 2]>,
+    references: &mut References,
 ) -> PyResult<RunInputs> {
     let joint_range = match (joint_min, joint_max) {
         (Some(min), Some(max)) => Some(JointRange { min, max }),
@@ -253,7 +286,7 @@ fn run_inputs<'py>(
             ));
         }
     };
-    let reference = reference_states(py, q_ref.as_array(), qd_ref.as_array())?;
+    let reference = references.get(py, q_ref, qd_ref)?;
     let scenario = Scenario {
         nominal: leg.0,
         true_leg: true_leg.0,
@@ -326,6 +359,7 @@ pub fn simulate<'py>(
         max_rate,
         joint_min,
         joint_max,
+        &mut References::default(),
     )?;
     let outcome = py.detach(move || inputs.job().run());
     outcome_to_py(py, outcome)
@@ -384,7 +418,12 @@ const JOB_KEYS: [&str; 17] = [
     "joint_max",
 ];
 
-fn job_inputs<'py>(py: Python<'py>, index: usize, job: &Bound<'py, PyDict>) -> PyResult<RunInputs> {
+fn job_inputs<'py>(
+    py: Python<'py>,
+    index: usize,
+    job: &Bound<'py, PyDict>,
+    references: &mut References,
+) -> PyResult<RunInputs> {
     for key in job.keys() {
         let key: String = key.extract()?;
         if !JOB_KEYS.contains(&key.as_str()) {
@@ -420,6 +459,7 @@ fn job_inputs<'py>(py: Python<'py>, index: usize, job: &Bound<'py, PyDict>) -> P
         optional(py, job, index, "max_rate")?,
         optional(py, job, index, "joint_min")?,
         optional(py, job, index, "joint_max")?,
+        references,
     )
     .map_err(|e| {
         // Say which job a configuration error belongs to.
@@ -435,36 +475,184 @@ fn job_inputs<'py>(py: Python<'py>, index: usize, job: &Bound<'py, PyDict>) -> P
 /// is tens of milliseconds on two cores for the paper's 3 s runs.
 const CHUNK: usize = 64;
 
+/// What a batch keeps of each run: the series that depend on the run. Time and the
+/// reference are the job's own inputs, shared between the runs that have them.
+struct Kept {
+    len: usize,
+    series: [Vec<f64>; 5],
+    result: Result<(), exo_core::Error>,
+}
+
+/// Names of `Kept::series`, in order.
+const KEPT: [&str; 5] = ["q", "qd", "tau", "s", "disturbance"];
+
+fn keep(tr: &Trace, result: Result<(), exo_core::Error>) -> Kept {
+    let both = |v: &[f64]| -> Vec<f64> {
+        let mut out = Vec::with_capacity(2 * tr.len());
+        out.extend_from_slice(tr.joint(v, 0));
+        out.extend_from_slice(tr.joint(v, 1));
+        out
+    };
+    Kept {
+        len: tr.len(),
+        series: [
+            both(&tr.q),
+            both(&tr.qd),
+            both(&tr.tau),
+            both(&tr.s),
+            both(&tr.disturbance),
+        ],
+        result,
+    }
+}
+
+/// `t`, `q_ref` and `qd_ref` arrays.
+type InputSeries<'py> = [Bound<'py, PyAny>; 3];
+
+/// `t`, `q_ref` and `qd_ref` of the first `n` steps of a run on `reference` with `dt`,
+/// as the runner records them (`t = k·dt`).
+fn input_series<'py>(
+    py: Python<'py>,
+    reference: &[State],
+    dt: f64,
+    n: usize,
+) -> PyResult<InputSeries<'py>> {
+    let t: Vec<f64> = (0..n).map(|k| k as f64 * dt).collect();
+    let pick = |f: fn(&State) -> (f64, f64)| -> PyResult<Bound<'py, PyAny>> {
+        let mut v = Vec::with_capacity(2 * n);
+        v.extend(reference.iter().take(n).map(|x| f(x).0));
+        v.extend(reference.iter().take(n).map(|x| f(x).1));
+        let a = Array2::from_shape_vec((2, n), v)
+            .map_err(|e| config_error(py, format!("internal shape error: {e}")))?;
+        Ok(a.into_pyarray(py).into_any())
+    };
+    Ok([
+        Array1::from(t).into_pyarray(py).into_any(),
+        pick(|x| (x.q.x, x.q.y))?,
+        pick(|x| (x.qd.x, x.qd.y))?,
+    ])
+}
+
 /// Runs many closed-loop simulations on every core, with the GIL released.
 ///
 /// `jobs` holds one dict per run with `simulate`'s keyword arguments. Returns, in input
 /// order, each run's result dict, or for a run that failed the exception `simulate`
 /// would raise (not raised: a `DivergenceError`/`JointLimitError` carrying its partial
 /// results, or a `ConfigError`). Inputs that cannot be converted raise `ConfigError`
-/// naming the job before anything runs. Each run is bit-identical to `simulate`.
+/// naming the job before anything runs. Each run is bit-identical to `simulate`. The
+/// `t`, `q_ref` and `qd_ref` arrays of complete runs that share reference arrays and
+/// `dt` are one read-only set of arrays.
 #[pyfunction]
 pub fn simulate_batch<'py>(
     py: Python<'py>,
     jobs: Vec<Bound<'py, PyDict>>,
 ) -> PyResult<Vec<Bound<'py, PyAny>>> {
+    let mut references = References::default();
     let inputs = jobs
         .iter()
         .enumerate()
-        .map(|(i, job)| job_inputs(py, i, job))
+        .map(|(i, job)| job_inputs(py, i, job, &mut references))
         .collect::<PyResult<Vec<_>>>()?;
+    // Full-length t, q_ref, qd_ref per (reference, dt), made once.
+    let mut shared: Vec<((usize, u64), InputSeries<'py>)> = Vec::new();
     let mut out = Vec::with_capacity(inputs.len());
     for chunk in inputs.chunks(CHUNK) {
         py.check_signals()?;
-        let outcomes = py.detach(|| {
+        let kept = py.detach(|| {
             let jobs: Vec<Job<'_>> = chunk.iter().map(RunInputs::job).collect();
-            exo_core::sim::simulate_batch(&jobs)
+            exo_core::sim::simulate_batch_map(&jobs, keep)
         });
-        for outcome in outcomes {
-            out.push(match outcome_to_py(py, outcome) {
-                Ok(d) => d.into_any(),
-                Err(e) => e.into_value(py).into_bound(py).into_any(),
+        for (inp, k) in chunk.iter().zip(kept) {
+            let dt = inp.scenario.dt;
+            let steps = inp.reference.len().saturating_sub(1);
+            let inputs_of_run = if k.len == steps {
+                let key = (inp.reference.as_ptr() as usize, dt.to_bits());
+                match shared.iter().find(|(kk, _)| *kk == key) {
+                    Some((_, arrays)) => arrays.clone(),
+                    None => {
+                        let arrays = input_series(py, &inp.reference, dt, steps)?;
+                        shared.push((key, arrays.clone()));
+                        arrays
+                    }
+                }
+            } else {
+                input_series(py, &inp.reference, dt, k.len)?
+            };
+            let d = PyDict::new(py);
+            let [t, q_ref, qd_ref] = inputs_of_run;
+            d.set_item("t", t)?;
+            d.set_item("q_ref", q_ref)?;
+            d.set_item("qd_ref", qd_ref)?;
+            for (key, v) in KEPT.iter().zip(k.series) {
+                let a = Array2::from_shape_vec((2, k.len), v)
+                    .map_err(|e| config_error(py, format!("internal shape error: {e}")))?;
+                d.set_item(*key, a.into_pyarray(py))?;
+            }
+            out.push(match k.result {
+                Ok(()) => d.into_any(),
+                Err(
+                    e @ (exo_core::Error::Diverged { .. } | exo_core::Error::JointLimit { .. }),
+                ) => stop_error(py, &e, Some(d))
+                    .into_value(py)
+                    .into_bound(py)
+                    .into_any(),
+                Err(e) => PyErr::from(PyExoError(e))
+                    .into_value(py)
+                    .into_bound(py)
+                    .into_any(),
             });
         }
     }
     Ok(out)
+}
+
+/// Per-step latency of the controller of `job` (a dict of `simulate`'s keyword
+/// arguments) in its closed loop, measured in Rust: the wall time of each
+/// `Controller::step` in ns, minus the clock's own cost (the median empty lap, measured
+/// first), for `repeats` runs one after another (`repeats × N` values). The plant and the
+/// recording are not timed. The GIL is released while it measures.
+///
+/// Raises what `simulate` raises if a run fails.
+#[pyfunction]
+#[pyo3(signature = (job, repeats = 1))]
+pub fn step_latencies<'py>(
+    py: Python<'py>,
+    job: Bound<'py, PyDict>,
+    repeats: usize,
+) -> PyResult<Bound<'py, numpy::PyArray1<f64>>> {
+    let inputs = job_inputs(py, 0, &job, &mut References::default())?;
+    let steps = inputs.reference.len().saturating_sub(1);
+    let measured = py.detach(move || {
+        let overhead = exo_core::timing::timer_overhead_ns();
+        let mut all = Vec::with_capacity(steps * repeats);
+        let mut laps = vec![0u64; steps];
+        for _ in 0..repeats {
+            let n = exo_core::timing::step_latencies(
+                &inputs.scenario,
+                &inputs.safety,
+                &inputs.reference,
+                &mut laps,
+            )?;
+            all.extend(
+                laps.iter()
+                    .take(n)
+                    .map(|&lap| lap.saturating_sub(overhead) as f64),
+            );
+        }
+        Ok::<_, exo_core::Error>(all)
+    });
+    let laps = measured.map_err(|e| match e {
+        exo_core::Error::Diverged { .. } | exo_core::Error::JointLimit { .. } => {
+            stop_error(py, &e, None)
+        }
+        e => PyExoError(e).into(),
+    })?;
+    Ok(laps.into_pyarray(py))
+}
+
+/// The number of threads `simulate_batch` runs on (a thread per core unless the
+/// environment variable `RAYON_NUM_THREADS` sets it).
+#[pyfunction]
+pub fn batch_threads() -> usize {
+    exo_core::sim::batch_threads()
 }

@@ -1,0 +1,132 @@
+//! Per-step latency of a controller inside a real closed loop (needs `std` for the clock).
+//!
+//! [`Timed`] wraps a controller and records the wall time of every `step`; the plant and
+//! the recording of the trace are not timed. [`step_latencies`] runs a scenario exactly as
+//! [`simulate_with`](crate::sim::simulate_with) does, with the controller so wrapped. The
+//! clock is `std::time::Instant` (the vDSO `clock_gettime` on Linux, about 20 ns per
+//! reading pair on the benchmark machine); [`timer_overhead_ns`] measures that cost so
+//! that callers can subtract it. `exoctl bench` reports these numbers.
+
+use std::time::Instant;
+
+use crate::control::{ControlOutput, Controller};
+use crate::error::Error;
+use crate::leg::State;
+use crate::limits::Limited;
+use crate::sim::{Safety, Scenario, Trace, prepare, run_guarded};
+
+/// A controller whose every `step` is timed into `laps` (ns, timer overhead included).
+/// Steps beyond `laps.len()` run untimed.
+#[derive(Debug)]
+pub struct Timed<'a, C> {
+    inner: C,
+    laps: &'a mut [u64],
+    next: usize,
+}
+
+impl<'a, C: Controller> Timed<'a, C> {
+    /// Wraps `inner`, writing one lap per step into `laps`.
+    pub fn new(inner: C, laps: &'a mut [u64]) -> Self {
+        Self {
+            inner,
+            laps,
+            next: 0,
+        }
+    }
+
+    /// Laps recorded so far.
+    pub fn recorded(&self) -> usize {
+        self.next
+    }
+}
+
+impl<C: Controller> Controller for Timed<'_, C> {
+    #[inline]
+    fn step(&mut self, x: &State, x_ref: &State, x_ref_next: &State) -> ControlOutput {
+        let start = Instant::now();
+        let out = self.inner.step(x, x_ref, x_ref_next);
+        let lap = start.elapsed();
+        if let Some(slot) = self.laps.get_mut(self.next) {
+            *slot = u64::try_from(lap.as_nanos()).unwrap_or(u64::MAX);
+            self.next += 1;
+        }
+        out
+    }
+
+    fn reset(&mut self) {
+        self.inner.reset();
+    }
+}
+
+/// The median cost of one empty lap (`Instant::now()` then `elapsed()`) over 10⁴ laps, ns.
+pub fn timer_overhead_ns() -> u64 {
+    let mut laps = [0u64; 10_000];
+    for slot in laps.iter_mut() {
+        let start = Instant::now();
+        let lap = start.elapsed();
+        *slot = u64::try_from(lap.as_nanos()).unwrap_or(u64::MAX);
+    }
+    laps.sort_unstable();
+    laps[laps.len() / 2]
+}
+
+/// Runs `scenario` as [`simulate_with`](crate::sim::simulate_with) does and writes the wall
+/// time of each controller step into `laps` (ns, timer overhead included). Returns the
+/// number of steps timed: `min(laps.len(), reference.len() − 1)`, fewer if the run stops.
+///
+/// # Errors
+/// As [`simulate_with`](crate::sim::simulate_with).
+pub fn step_latencies(
+    scenario: &Scenario,
+    safety: &Safety,
+    reference: &[State],
+    laps: &mut [u64],
+) -> Result<usize, Error> {
+    let (controller, plant) = prepare(scenario, safety, reference)?;
+    let mut out = Trace::new(reference.len().saturating_sub(1));
+    let range = safety.joint_range.as_ref();
+    let (d, x0, dt) = (&scenario.disturbance, scenario.x0, scenario.dt);
+    if safety.actuator.is_none() {
+        let mut c = Timed::new(controller, laps);
+        run_guarded(&mut c, &plant, reference, d, x0, dt, range, &mut out)?;
+        Ok(c.recorded())
+    } else {
+        let limited = Limited::new(controller, safety.actuator, dt)?;
+        let mut c = Timed::new(limited, laps);
+        run_guarded(&mut c, &plant, reference, d, x0, dt, range, &mut out)?;
+        Ok(c.recorded())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::prelude::*;
+
+    #[test]
+    fn laps_cover_every_step_and_the_run_is_unchanged() {
+        let leg = LegParams::paper_subject();
+        let reference: Vec<State> = (0..=200)
+            .map(|k| State::from_array([0.1 * (k as f64 * 1e-2).sin(), -0.5, 0.0, 0.0]))
+            .collect();
+        let scenario = Scenario {
+            nominal: leg,
+            true_leg: leg,
+            controller: ControllerConfig::Afoftsmc(AfoftsmcParams::default()),
+            plant: PlantKind::default(),
+            disturbance: Disturbance::PAPER,
+            x0: reference[0],
+            dt: PAPER_DT,
+        };
+        let mut laps = vec![0u64; 150];
+        let n = step_latencies(&scenario, &Safety::NONE, &reference, &mut laps).unwrap();
+        assert_eq!(n, 150);
+        assert!(laps.iter().all(|&l| l > 0 && l < 1_000_000_000));
+        let mut more = vec![0u64; 500];
+        assert_eq!(
+            step_latencies(&scenario, &Safety::NONE, &reference, &mut more).unwrap(),
+            200
+        );
+        assert!(timer_overhead_ns() < 100_000);
+    }
+}
