@@ -408,6 +408,9 @@ impl Job<'_> {
         if scratch.capacity() < self.steps() {
             *scratch = Trace::new(self.steps());
         }
+        // A run refused before its first step records nothing; the previous run's steps
+        // must not show through.
+        scratch.len = 0;
         let result = simulate_with(self.scenario, self.safety, self.reference, scratch);
         extract(scratch, result)
     }

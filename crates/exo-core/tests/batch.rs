@@ -150,3 +150,40 @@ fn batch_is_bit_identical_on_one_and_two_threads() {
         assert_identical(&one[i], &four[i], i);
     }
 }
+
+#[test]
+fn batch_map_reuses_scratch_and_equals_full_traces() {
+    // Jobs of different lengths, so that the per-thread scratch trace is both reused and
+    // replaced by a larger one.
+    let short = common::gait_reference(300, PAPER_DT);
+    let long = common::gait_reference(1200, PAPER_DT);
+    let (sc, sf) = jobs_data();
+    let mut jobs = Vec::new();
+    for (i, (scenario, safety)) in sc.iter().zip(&sf).enumerate() {
+        let reference: &[State] = if i % 3 == 0 { &long } else { &short };
+        jobs.push(Job {
+            scenario,
+            safety,
+            reference,
+        });
+    }
+    let full = simulate_batch(&jobs);
+    let kept = simulate_batch_map(&jobs, |tr, result| {
+        let q: Vec<u64> = [tr.joint(&tr.q, 0), tr.joint(&tr.q, 1)]
+            .concat()
+            .iter()
+            .map(|v| v.to_bits())
+            .collect();
+        (tr.len(), q, result)
+    });
+    for (i, (f, (len, q, result))) in full.iter().zip(kept).enumerate() {
+        assert_eq!(f.result, result, "job {i}");
+        assert_eq!(f.trace.len(), len, "job {i}");
+        let want: Vec<u64> = [f.trace.joint(&f.trace.q, 0), f.trace.joint(&f.trace.q, 1)]
+            .concat()
+            .iter()
+            .map(|v| v.to_bits())
+            .collect();
+        assert_eq!(q, want, "job {i}");
+    }
+}

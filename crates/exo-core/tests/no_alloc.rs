@@ -131,6 +131,26 @@ fn fractional_operators_do_not_allocate() {
     assert_eq!(allocations() - before, 0);
 }
 
+#[cfg(feature = "std")]
+#[test]
+fn timed_steps_do_not_allocate() {
+    // `exoctl bench` times each step through this wrapper; timing must not allocate.
+    let leg = LegParams::paper_subject();
+    let reference = common::gait_reference(1000, PAPER_DT);
+    let mut laps = vec![0u64; STEPS];
+    let inner = ControllerConfig::Afoftsmc(AfoftsmcParams::default())
+        .build(leg, PAPER_DT)
+        .unwrap();
+    let mut ctrl = exo_core::timing::Timed::new(inner, &mut laps);
+    let before = allocations();
+    for k in 0..STEPS {
+        let i = k % 1000;
+        std::hint::black_box(ctrl.step(&reference[i], &reference[i], &reference[i + 1]));
+    }
+    assert_eq!(allocations() - before, 0);
+    assert_eq!(ctrl.recorded(), STEPS);
+}
+
 #[test]
 fn runner_does_not_allocate_into_preallocated_trace() {
     let leg = LegParams::paper_subject();
