@@ -5,7 +5,9 @@
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
-python -m pip install --quiet --editable ".[test]"
+python -m pip install --quiet --editable ".[test,opensim]"
+# The OpenSim tests must run here, not be skipped (tests/test_opensim.py).
+export EXOCTL_REQUIRE_OPENSIM=1
 
 cargo fmt --all --check
 cargo clippy --workspace --all-targets --locked -- -D warnings

@@ -121,7 +121,11 @@ def test_replace_returns_a_validated_copy() -> None:
     ("changes", "message"),
     [
         ({"controller": "pid"}, r"Scenario.controller must be one of 'afoftsmc', 'csmc', 'ftsmc'"),
-        ({"plant": "rk4"}, r"Scenario.plant must be one of 'continuous', 'discrete', got 'rk4'"),
+        (
+            {"plant": "rk4"},
+            r"Scenario.plant must be one of 'continuous', 'discrete', 'opensim-leg', "
+            r"'opensim-human', got 'rk4'",
+        ),
         ({"substeps": 0}, r"Scenario.substeps must be >= 1, got 0"),
         ({"substeps": 2.0}, r"Scenario.substeps must be an integer, got 2.0 \(float\)"),
         ({"dt": 0.0}, r"Scenario.dt must be > 0, got 0.0"),

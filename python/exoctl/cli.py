@@ -1,8 +1,8 @@
 """Command-line interface: ``exoctl paper`` and ``exoctl run SCENARIO.toml``.
 
-``exoctl paper [--out DIR] [--plant continuous|discrete]`` runs the three controllers on
-:meth:`exoctl.Scenario.paper`, prints exoctl's Table 1 beside the published values and
-writes to DIR (default ``out/paper``):
+``exoctl paper [--out DIR] [--plant continuous|discrete|opensim-leg|opensim-human]`` runs
+the three controllers on :meth:`exoctl.Scenario.paper` (on that plant), prints exoctl's
+Table 1 beside the published values and writes to DIR (default ``out/paper``):
 
 - ``fig3_tracking.png``, ``fig4_torque.png``, ``fig5_error.png``, ``fig6_sliding.png``
 - ``metrics.csv`` (one row per controller, columns of :data:`exoctl.metrics.COLUMNS`),
@@ -185,7 +185,7 @@ def write_outputs(
 
 
 def _cmd_paper(args: argparse.Namespace) -> int:
-    base = Scenario.paper().replace(plant=args.plant)
+    base = Scenario.paper(plant=args.plant)
     results = {name: _run_one(base.replace(controller=name)) for name in CONTROLLERS}
     rows = metrics.table(results)
     print(paper.format_comparison(rows, note=f"plant={base.plant}, N={base.n_steps}"))

@@ -65,8 +65,9 @@ __all__ = [
 
 #: Controller names understood by the core, in the order of the paper's Table 1.
 CONTROLLERS = ("afoftsmc", "csmc", "ftsmc")
-#: Plant models: RK4 integration of the continuous dynamics, or the paper's discrete model.
-PLANTS = ("continuous", "discrete")
+#: Plant models: RK4 integration of the continuous dynamics, the paper's discrete model, or
+#: an OpenSim model in co-simulation (optional dependency; see :mod:`exoctl.opensim_plant`).
+PLANTS = ("continuous", "discrete", "opensim-leg", "opensim-human")
 #: Disturbance kinds; see :class:`DisturbanceSpec`.
 DISTURBANCES = ("none", "paper", "sin_time")
 
@@ -606,9 +607,13 @@ class Scenario:
         The controller's nominal model.
     true_leg : LegSpec or None
         The simulated plant; ``None`` means the nominal leg (no model mismatch).
-    plant : {"continuous", "discrete"}
+    plant : {"continuous", "discrete", "opensim-leg", "opensim-human"}
         ``"continuous"``: RK4 integration of the Lagrangian dynamics with zero-order-hold
-        torque; ``"discrete"``: the paper's discrete Lagrangian model, eq. (7).
+        torque; ``"discrete"``: the paper's discrete Lagrangian model, eq. (7);
+        ``"opensim-leg"``: the plant leg as an OpenSim model; ``"opensim-human"``: OpenSim's
+        subject01 musculoskeletal model, whose plant is the model itself (`true_leg` must be
+        ``None``). The OpenSim plants need ``pip install "exoctl[opensim]"``; see
+        :mod:`exoctl.opensim_plant`.
     substeps : int
         RK4 substeps per control step (continuous plant only), >= 1.
     reference : ReferenceSpec
@@ -676,6 +681,11 @@ class Scenario:
             raise config_error(
                 f"Scenario.true_leg must be a LegSpec or None, got {type(self.true_leg).__name__}"
             )
+        if self.true_leg is not None and self.plant == "opensim-human":
+            raise config_error(
+                "Scenario.true_leg must be None with plant 'opensim-human' (the plant is the "
+                "OpenSim model itself)"
+            )
         e0 = v.real_vector("Scenario.initial_error", self.initial_error, 4)
         object.__setattr__(self, "initial_error", e0)
         dt = v.real("Scenario.dt", self.dt, positive=True)
@@ -733,20 +743,34 @@ class Scenario:
     # ----------------------------------------------------------------- constructors
 
     @classmethod
-    def paper(cls) -> Scenario:
+    def paper(cls, plant: str = "continuous") -> Scenario:
         """Return the paper's Section 4 setup, every value named (see the module docstring).
+
+        Parameters
+        ----------
+        plant : str
+            One of :data:`PLANTS`. With ``"opensim-human"`` the controller's nominal leg is
+            the one extracted from the OpenSim model
+            (:func:`exoctl.opensim_plant.subject01_leg`, needs ``opensim``); with any other
+            plant it is Winter's leg.
 
         Returns
         -------
         Scenario
             The AFOFTSMC run; use ``.replace(controller="csmc")`` etc. for the others.
         """
+        v.choice("Scenario.plant", plant, PLANTS)
+        leg = LegSpec(body_mass=PAPER_BODY_MASS, height=PAPER_HEIGHT, params=None, exo=None)
+        if plant == "opensim-human":
+            from exoctl.opensim_plant import subject01_leg
+
+            leg = LegSpec(params=subject01_leg())
         return cls(
             controller="afoftsmc",
             params=Params(),
-            leg=LegSpec(body_mass=PAPER_BODY_MASS, height=PAPER_HEIGHT, params=None, exo=None),
+            leg=leg,
             true_leg=None,
-            plant="continuous",
+            plant=plant,
             substeps=1,
             reference=ReferenceSpec(
                 path=None, harmonics=DEFAULT_HARMONICS, window=None, closed=True

@@ -3,7 +3,10 @@
 The Python side only prepares inputs: it fits the reference, samples it (and its analytic
 velocity) at ``t_k = k * dt`` for ``k = 0..N`` (the controllers look one step ahead, so
 ``x_d(N)`` is needed for step ``N - 1``), forms ``x0 = x_d(0) - e0`` and builds the legs.
-Dynamics and control laws run in Rust (``exoctl._core.simulate``).
+Dynamics and control laws run in Rust (``exoctl._core.simulate``). The OpenSim plants
+(``"opensim-leg"``, ``"opensim-human"``) run the Rust controller per step against OpenSim
+instead (:func:`exoctl.opensim_plant.simulate_opensim`) and return the same
+:class:`Result`.
 """
 
 from __future__ import annotations
@@ -161,7 +164,9 @@ def simulate(scenario: Scenario) -> Result:
     Raises
     ------
     ConfigError
-        For invalid controller parameters (checked by the core) or reference data.
+        For invalid controller parameters (checked by the core) or reference data;
+        ``exoctl.opensim_plant.OpenSimNotInstalledError`` (a ConfigError and ImportError)
+        for an OpenSim plant without ``opensim`` installed.
     DivergenceError
         If the state, torque or sliding variable stops being finite; its ``partial``
         attribute holds the steps done (``Result.from_arrays(scenario, err.partial)``
@@ -169,6 +174,10 @@ def simulate(scenario: Scenario) -> Result:
     """
     if not isinstance(scenario, Scenario):
         raise TypeError(f"simulate() needs a Scenario, got {type(scenario).__name__}")
+    if scenario.plant.startswith("opensim-"):
+        from exoctl.opensim_plant import simulate_opensim
+
+        return simulate_opensim(scenario)
     q_ref, qd_ref = reference_trajectory(scenario)
     x_d0 = np.array([q_ref[0, 0], q_ref[1, 0], qd_ref[0, 0], qd_ref[1, 0]])
     x0 = np.ascontiguousarray(x_d0 - np.asarray(scenario.initial_error, dtype=np.float64))

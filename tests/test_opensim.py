@@ -1,0 +1,408 @@
+"""OpenSim plants: accuracy against the built-in plant, the step-k timing self-check, the
+subject01 leg extraction, a short human-model run, and the error without ``opensim``.
+
+Every test that needs ``opensim`` is skipped without it, unless ``EXOCTL_REQUIRE_OPENSIM``
+is set (``scripts/check.sh`` sets it, so CI fails instead of skipping).
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import sys
+import xml.etree.ElementTree as ET
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pytest
+
+import exoctl
+from exoctl import opensim_plant
+from exoctl.opensim_plant import OpenSimNotInstalledError, OpenSimPlant
+from exoctl.scenario import LegSpec, Scenario
+
+CONTROLLERS = ("afoftsmc", "csmc", "ftsmc")
+
+
+def _have_opensim() -> bool:
+    try:
+        import opensim  # noqa: F401
+    except ImportError:
+        return False
+    return True
+
+
+if _have_opensim():
+    needs_opensim = pytest.mark.skipif(False, reason="opensim is installed")
+elif os.environ.get("EXOCTL_REQUIRE_OPENSIM"):
+    needs_opensim = pytest.mark.usefixtures("_fail_without_opensim")
+else:
+    needs_opensim = pytest.mark.skip(reason='opensim not installed: pip install "exoctl[opensim]"')
+
+
+@pytest.fixture
+def _fail_without_opensim() -> None:
+    pytest.fail("EXOCTL_REQUIRE_OPENSIM is set but `import opensim` fails")
+
+
+# --------------------------------------------------------------------------- built-in plant
+
+
+def builtin_open_loop(
+    leg: exoctl.Leg, x0: Sequence[float], tau: np.ndarray, dt: float
+) -> np.ndarray:
+    """The built-in continuous plant driven open loop: RK4, one step per period, torque held.
+
+    ``_core`` has no open-loop plant call (only the closed-loop ``simulate``), so this
+    replays the plant's algorithm on the core's own ``M``, ``C`` and ``G``;
+    ``test_open_loop_helper_is_the_builtin_plant`` checks it against ``_core.simulate``.
+    Returns the states ``x(k)``, shape (4, N) for ``tau`` of shape (2, N).
+    """
+
+    def f(x: np.ndarray, u: np.ndarray) -> np.ndarray:
+        q, qd = x[:2], x[2:]
+        rhs = u - leg.coriolis(q, qd) @ qd - leg.gravity(q)
+        return np.concatenate([qd, np.linalg.solve(leg.mass_matrix(q), rhs)])
+
+    x = np.array(x0, dtype=np.float64)
+    out = np.empty((4, tau.shape[1]))
+    for k in range(tau.shape[1]):
+        out[:, k] = x
+        u = tau[:, k]
+        k1 = f(x, u)
+        k2 = f(x + 0.5 * dt * k1, u)
+        k3 = f(x + 0.5 * dt * k2, u)
+        k4 = f(x + dt * k3, u)
+        x = x + dt / 6.0 * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+    return out
+
+
+def test_open_loop_helper_is_the_builtin_plant() -> None:
+    # Replaying a closed-loop run's torques (control + disturbance) must reproduce its
+    # states: then the helper is the built-in plant, up to rounding.
+    res = exoctl.simulate(Scenario.paper().replace(duration=0.5))
+    x = builtin_open_loop(
+        res.scenario.leg.build(),
+        [res.q[0, 0], res.q[1, 0], res.qd[0, 0], res.qd[1, 0]],
+        res.tau + res.disturbance,
+        res.scenario.dt,
+    )
+    assert np.abs(x[:2] - res.q).max() < 1e-12
+    assert np.abs(x[2:] - res.qd).max() < 1e-10
+
+
+@pytest.mark.parametrize("kind", ["paper", "sin_time", "none"])
+def test_disturbance_series_matches_the_core(kind: str) -> None:
+    sc = Scenario.paper().replace(
+        duration=0.2,
+        disturbance=exoctl.DisturbanceSpec(kind=kind, amplitude=3.0, frequency=2.5),
+    )
+    ours = np.array(opensim_plant.disturbance_series(sc)).T
+    assert np.abs(ours - exoctl.simulate(sc).disturbance).max() <= 1e-15
+
+
+# --------------------------------------------------------------------------- opensim-leg
+
+
+@needs_opensim
+def test_zero_torque_swing_matches_the_builtin_plant() -> None:
+    # Released from 30 deg hip flexion, no torque, 1 s: OpenSim (RK-Merson, accuracy 1e-10)
+    # against the built-in RK4 plant.
+    leg = exoctl.Leg.winter()
+    x0 = (math.radians(30.0), 0.0, 0.0, 0.0)
+    n = 1000
+    plant = OpenSimPlant.leg(leg)
+    plant.reset(x0)
+    states = []
+    for _ in range(n):
+        states.append(plant.state())
+        plant.step((0.0, 0.0))
+    ours = np.array(states).T
+    builtin = builtin_open_loop(leg, x0, np.zeros((2, n)), 0.001)
+    assert np.abs(ours[:2] - builtin[:2]).max() < 1e-8
+    assert np.abs(ours[2:] - builtin[2:]).max() < 1e-7
+    assert plant.time == pytest.approx(1.0, abs=1e-12)
+    # It is a real swing, not a leg at rest: the hip passes through the vertical.
+    assert ours[0].min() < 0.0
+
+
+@needs_opensim
+@pytest.mark.parametrize("controller", CONTROLLERS)
+def test_closed_loop_paper_run_matches_the_builtin_plant(controller: str) -> None:
+    sc = Scenario.paper().replace(controller=controller)
+    builtin = exoctl.simulate(sc)
+    ours = exoctl.simulate(sc.replace(plant="opensim-leg"))
+    assert isinstance(ours, exoctl.Result)
+    assert ours.t.shape == (3000,) and ours.q.shape == (2, 3000)
+    for name in ("t", "q", "qd", "q_ref", "qd_ref", "tau", "s", "disturbance"):
+        a = getattr(ours, name)
+        assert a.dtype == np.float64 and a.flags.c_contiguous and not a.flags.writeable
+    assert np.abs(ours.q - builtin.q).max() < 1e-6
+    np.testing.assert_array_equal(ours.q_ref, builtin.q_ref)
+    np.testing.assert_array_equal(ours.disturbance, builtin.disturbance)
+    assert np.abs(ours.tau - builtin.tau).max() < 1e-3 * np.abs(builtin.tau).max()
+
+
+@needs_opensim
+def test_leg_model_maps_leg_params_exactly() -> None:
+    import opensim
+
+    leg = exoctl.Leg.winter().with_exo(thigh_mass=2.0, thigh_com=0.1, shank_mass=1.0)
+    model = opensim_plant.build_leg_model(leg)
+    model.initSystem()
+    bodies = model.getBodySet()
+    femur, tibia = bodies.get("femur_r"), bodies.get("tibia_r")
+    assert femur.getMass() == leg.m1 and tibia.getMass() == leg.m2
+    assert [femur.getMassCenter().get(i) for i in range(3)] == [0.0, -leg.lc1, 0.0]
+    assert [tibia.getMassCenter().get(i) for i in range(3)] == [0.0, -leg.lc2, 0.0]
+    assert femur.getInertia().getMoments().get(2) == leg.i1
+    assert tibia.getInertia().getMoments().get(2) == leg.i2
+    knee = opensim.PinJoint.safeDownCast(model.getJointSet().get("knee_r"))
+    xform = knee.getParentFrame().findTransformInBaseFrame()  # keep alive: p() is a view
+    assert [xform.p().get(i) for i in range(3)] == [0.0, -leg.l1, 0.0]
+    assert model.getGravity().get(1) == -leg.g
+    for c in ("hip_flexion_r", "knee_angle_r"):
+        motor = opensim.CoordinateActuator.safeDownCast(model.getForceSet().get(f"{c}_exo"))
+        assert motor.getOptimalForce() == 1.0 and motor.get_coordinate() == c
+
+
+# --------------------------------------------------------------------------- timing check
+
+
+class _LatePlant(OpenSimPlant):
+    """A broken loop: integrates first and sets the torque after, so it acts one step late."""
+
+    def step(self, tau: Sequence[float]) -> None:
+        self.k += 1
+        self._manager.integrate(self.k * self.dt)
+        st = self._manager.getState()
+        self._motors[0].setOverrideActuation(st, float(tau[0]))
+        self._motors[1].setOverrideActuation(st, float(tau[1]))
+
+
+@needs_opensim
+def test_timing_check_proves_the_torque_acts_during_its_step() -> None:
+    leg = exoctl.Leg.winter()
+    plant = OpenSimPlant.leg(leg)
+    plant.reset((0.2, -0.3, 0.5, -0.4))
+    check = plant.check_timing(leg)
+    assert check.ok
+    assert check.ratio == pytest.approx((0.5, 0.5), abs=1e-4)
+    # The model is the nominal leg, so the first-order response matches closely.
+    np.testing.assert_allclose(check.dqd, check.expected_dqd, rtol=1e-3)
+    # The check leaves the plant at its initial state.
+    assert plant.state() == pytest.approx((0.2, -0.3, 0.5, -0.4), abs=1e-15)
+    assert plant.k == 0
+
+
+@needs_opensim
+def test_timing_check_catches_a_torque_one_step_late(monkeypatch: pytest.MonkeyPatch) -> None:
+    leg = exoctl.Leg.winter()
+    late = _LatePlant(opensim_plant.build_leg_model(leg), dt=0.001, accuracy=1e-10)
+    late.reset((0.2, -0.3, 0.0, 0.0))
+    check = late.check_timing(leg)
+    assert not check.ok
+    assert np.abs(check.dqd).max() < 1e-12
+    # simulate() runs the check first and refuses to run a late loop.
+    monkeypatch.setattr(opensim_plant, "plant_for", lambda scenario, accuracy=None: late)
+    with pytest.raises(exoctl.ExoError, match="timing self-check failed"):
+        exoctl.simulate(Scenario.paper().replace(plant="opensim-leg", duration=0.01))
+
+
+# --------------------------------------------------------------------------- subject01
+
+
+def _simm_spline_at_zero(axis: ET.Element) -> float:
+    import opensim
+
+    mult = axis.find("MultiplierFunction")
+    assert mult is not None
+    spline = mult.find("function/SimmSpline")
+    assert spline is not None
+    xs = [float(v) for v in spline.findtext("x", "").split()]
+    ys = [float(v) for v in spline.findtext("y", "").split()]
+    f = opensim.SimmSpline()
+    for x, y in zip(xs, ys, strict=True):
+        f.addPoint(x, y)
+    return float(f.calcValue(opensim.Vector(1, 0.0))) * float(mult.findtext("scale", ""))
+
+
+def _vec(body: ET.Element, tag: str) -> list[float]:
+    return [float(v) for v in body.findtext(tag, "").split()]
+
+
+@needs_opensim
+def test_subject01_extraction_against_the_file_by_hand() -> None:
+    root = ET.parse(opensim_plant.human_model_path()).getroot()
+    body = {b.get("name"): b for b in root.iter("Body")}
+    frames: dict[tuple[str, str], list[float]] = {}
+    for joint in root.find("Model/JointSet/objects") or []:
+        for frame in joint.iter("PhysicalOffsetFrame"):
+            frames[(str(joint.get("name")), str(frame.get("name")))] = _vec(frame, "translation")
+            assert _vec(frame, "orientation") == [0.0, 0.0, 0.0]
+    # Thigh: femur_r as is; the hip centre is the femur origin.
+    assert frames[("hip_r", "femur_r_offset")] == [0.0, 0.0, 0.0]
+    m1 = float(body["femur_r"].findtext("mass", ""))
+    com1 = _vec(body["femur_r"], "mass_center")
+    i1 = _vec(body["femur_r"], "inertia")[2]
+    # Knee centre at knee_angle_r = 0: the knee's translation splines times their scale.
+    knee = root.find("Model/JointSet/objects/CustomJoint[@name='knee_r']/SpatialTransform")
+    assert knee is not None
+    axes = {a.get("name"): a for a in knee.iter("TransformAxis")}
+    kx, ky = (_simm_spline_at_zero(axes[n]) for n in ("translation1", "translation2"))
+    # Shank + foot in the tibia frame: talus at the ankle offset, calcn at the subtalar
+    # offset in talus, toes at the mtp offset in calcn (all frames unrotated).
+    talus = np.array(frames[("ankle_r", "tibia_r_offset")])
+    calcn = talus + frames[("subtalar_r", "talus_r_offset")]
+    toes = calcn + frames[("mtp_r", "calcn_r_offset")]
+    parts = [("tibia_r", np.zeros(3)), ("talus_r", talus), ("calcn_r", calcn), ("toes_r", toes)]
+    ms = np.array([float(body[n].findtext("mass", "")) for n, _ in parts])
+    coms = np.array([o + _vec(body[n], "mass_center") for n, o in parts])[:, :2]
+    izz = np.array([_vec(body[n], "inertia")[2] for n, _ in parts])
+    m2 = ms.sum()
+    com2 = (ms[:, None] * coms).sum(axis=0) / m2
+    i2 = (izz + ms * ((coms - com2) ** 2).sum(axis=1)).sum()
+
+    ex = opensim_plant.extract_leg()
+    p = ex.params
+    assert p.m1 == pytest.approx(m1, rel=1e-14)
+    assert p.lc1 == pytest.approx(math.hypot(com1[0], com1[1]), rel=1e-14)
+    assert p.i1 == pytest.approx(i1, rel=1e-14)
+    assert p.l1 == pytest.approx(math.hypot(kx, ky), rel=1e-12)
+    assert ex.knee_in_femur == pytest.approx((kx, ky), rel=1e-12)
+    assert p.m2 == pytest.approx(m2, rel=1e-14)
+    assert ex.shank_com == pytest.approx(tuple(com2), rel=1e-12)
+    assert p.lc2 == pytest.approx(float(np.hypot(*com2)), rel=1e-12)
+    assert p.i2 == pytest.approx(i2, rel=1e-12)
+    assert p.l2 == pytest.approx(-talus[1], rel=1e-14)
+    assert p.g == pytest.approx(9.80665, rel=1e-14)
+    # The rounded values of ../shared/data/README.md (gait10dof18musc subject01).
+    assert (round(p.m1, 3), round(p.m2, 3), round(p.l1, 3), round(p.l2, 3)) == (
+        8.984,
+        5.094,
+        0.454,
+        0.425,
+    )
+    assert (round(com2[0], 3), round(com2[1], 3), round(p.lc2, 3)) == (0.018, -0.262, 0.262)
+    assert round(p.i2, 3) == 0.132  # README: 0.133 for subject01_simbody (tibia Izz 0.0494)
+
+
+def test_bundled_model_is_the_shared_file(shared_data: Path) -> None:
+    shared = shared_data / "opensim-models/Pipelines/Gait10dof18musc/OutputReference"
+    bundled = opensim_plant.human_model_path().read_bytes()
+    assert bundled == (shared / "subject01.osim").read_bytes()
+
+
+# --------------------------------------------------------------------------- opensim-human
+
+
+@needs_opensim
+def test_human_closed_loop_tracks_within_bound() -> None:
+    # 0.3 s of AFOFTSMC on the musculoskeletal model, nominal leg extracted from it.
+    sc = Scenario.paper(plant="opensim-human").replace(duration=0.3)
+    assert sc.leg.params == opensim_plant.subject01_leg()
+    res = exoctl.simulate(sc)
+    for name in ("q", "qd", "tau", "s"):
+        assert np.all(np.isfinite(getattr(res, name)))
+    e = np.abs(res.e)
+    assert e[1, 0] == pytest.approx(0.0529)
+    # Bound: the hip stays within 1e-3 rad of the reference, the knee never exceeds its
+    # initial error and is within 5e-3 rad from 0.15 s on (measured: 4.7e-4, 0.0529 and
+    # 2.6e-3 rad; on the built-in plant the knee error takes about as long to decay).
+    assert e[0].max() < 1e-3
+    assert e[1].max() <= 0.0529 + 1e-12
+    assert e[:, 150:].max() < 5e-3
+
+
+@needs_opensim
+def test_human_plant_keeps_the_pelvis_and_other_joints_locked() -> None:
+    leg = LegSpec(params=opensim_plant.subject01_leg()).build()
+    plant = OpenSimPlant.human()
+    plant.reset((0.3, -0.6, 0.0, 0.0))
+    for _ in range(100):
+        plant.step((0.0, 0.0))
+    assert np.all(np.isfinite(plant.state()))
+    model: Any = plant.model
+    st = plant._manager.getState()
+    coordinates = model.getCoordinateSet()
+    for i in range(coordinates.getSize()):
+        c = coordinates.get(i)
+        assert math.isfinite(c.getValue(st))
+        if c.getName() not in opensim_plant.COORDINATES:
+            assert c.getLocked(st)
+            assert c.getValue(st) == pytest.approx(c.getDefaultValue(), abs=1e-9)
+    # The passive leg swings back under gravity and muscle forces.
+    assert plant.state()[0] < 0.3
+    check = OpenSimPlant.human()
+    check.reset((0.3, -0.6, 0.0, 0.0))
+    assert check.check_timing(leg).ok
+
+
+def test_true_leg_is_rejected_for_the_human_plant() -> None:
+    with pytest.raises(exoctl.ConfigError, match="true_leg must be None"):
+        Scenario(plant="opensim-human", true_leg=LegSpec())
+
+
+def test_opensim_plants_round_trip_through_toml() -> None:
+    sc = Scenario.paper().replace(plant="opensim-leg", duration=0.5)
+    assert Scenario.from_toml(sc.to_toml()) == sc
+    human = Scenario(plant="opensim-human", leg=LegSpec(params=exoctl.LegParams(**_SUBJECT01)))
+    assert Scenario.from_toml(human.to_toml()) == human
+
+
+_SUBJECT01 = {
+    "m1": 8.98403823076288,
+    "m2": 5.094148841342865,
+    "l1": 0.45413067910242116,
+    "l2": 0.425065,
+    "lc1": 0.195031,
+    "lc2": 0.2621551241848385,
+    "i1": 0.179501,
+    "i2": 0.132098087788782,
+    "g": 9.80665,
+}
+
+
+@needs_opensim
+def test_subject01_leg_values() -> None:
+    assert opensim_plant.subject01_leg().to_dict() == pytest.approx(_SUBJECT01, rel=1e-12)
+
+
+# --------------------------------------------------------------------------- without opensim
+
+
+def test_missing_opensim_raises_with_install_hint(monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.setitem(sys.modules, "opensim", None)  # `import opensim` now fails
+    sc = Scenario.paper().replace(plant="opensim-leg", duration=0.01)
+    with pytest.raises(OpenSimNotInstalledError, match=r'pip install "exoctl\[opensim\]"') as err:
+        exoctl.simulate(sc)
+    assert isinstance(err.value, exoctl.ConfigError)
+    assert isinstance(err.value, ImportError)
+    with pytest.raises(OpenSimNotInstalledError):
+        Scenario.paper(plant="opensim-human")
+
+
+def test_cli_without_opensim_exits_2_with_the_hint(
+    monkeypatch: pytest.MonkeyPatch, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    from exoctl import cli
+
+    monkeypatch.setitem(sys.modules, "opensim", None)
+    assert cli.main(["paper", "--plant", "opensim-leg", "--out", str(tmp_path)]) == 2
+    err = capsys.readouterr().err
+    assert 'pip install "exoctl[opensim]"' in err
+    assert not any(tmp_path.iterdir())
+
+
+@needs_opensim
+def test_cli_paper_on_opensim_leg(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    from exoctl import cli
+
+    assert cli.main(["paper", "--plant", "opensim-leg", "--out", str(tmp_path)]) == 0
+    out = capsys.readouterr().out
+    assert "plant=opensim-leg, N=3000" in out
+    assert (tmp_path / "fig3_tracking.png").is_file()
+    saved = Scenario.load(tmp_path / "scenario.toml")
+    assert saved.plant == "opensim-leg"
