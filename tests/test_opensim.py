@@ -198,17 +198,17 @@ def test_timing_check_proves_the_torque_acts_during_its_step() -> None:
 
 
 @needs_opensim
-def test_timing_check_catches_a_torque_one_step_late(monkeypatch: pytest.MonkeyPatch) -> None:
+def test_timing_check_catches_a_torque_one_step_late() -> None:
     leg = exoctl.Leg.winter()
     late = _LatePlant(opensim_plant.build_leg_model(leg), dt=0.001, accuracy=1e-10)
     late.reset((0.2, -0.3, 0.0, 0.0))
     check = late.check_timing(leg)
     assert not check.ok
     assert np.abs(check.dqd).max() < 1e-12
-    # simulate() runs the check first and refuses to run a late loop.
-    monkeypatch.setattr(opensim_plant, "plant_for", lambda scenario, accuracy=None: late)
+    # The co-simulation runs the check first and refuses to run a late loop.
+    sc = Scenario.paper().replace(plant="opensim-leg", duration=0.01)
     with pytest.raises(exoctl.ExoError, match="timing self-check failed"):
-        exoctl.simulate(Scenario.paper().replace(plant="opensim-leg", duration=0.01))
+        opensim_plant.simulate_opensim(sc, plant=late)
 
 
 # --------------------------------------------------------------------------- subject01

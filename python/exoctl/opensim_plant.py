@@ -190,20 +190,23 @@ def build_leg_model(leg: _core.Leg) -> Any:
     return model
 
 
-def build_human_model(path: str | Path | None = None) -> Any:
+def build_human_model(path: str | Path | None = None, *, muscles: bool = True) -> Any:
     """Build the ``opensim-human`` model from a gait10dof18musc-type ``.osim`` file.
 
     Parameters
     ----------
     path : str or Path, optional
         The model file; default :func:`human_model_path` (subject01).
+    muscles : bool
+        Keep the muscles (the ``opensim-human`` plant). ``False`` removes them, leaving the
+        skeleton alone: used to separate the muscles' share of the model mismatch.
 
     Returns
     -------
     opensim.Model
         The model with every coordinate except ``hip_flexion_r`` and ``knee_angle_r``
-        locked at its default value (so the pelvis is fixed), its muscles kept, and the two
-        exoskeleton actuators added.
+        locked at its default value (so the pelvis is fixed), its muscles kept (or
+        removed), and the two exoskeleton actuators added.
 
     Raises
     ------
@@ -223,6 +226,11 @@ def build_human_model(path: str | Path | None = None) -> Any:
     for i, name in enumerate(names):
         if name not in COORDINATES:
             coordinates.get(i).set_locked(True)
+    if not muscles:
+        forces = model.updForceSet()
+        for i in reversed(range(forces.getSize())):
+            if osim.Muscle.safeDownCast(forces.get(i)) is not None:
+                forces.remove(i)
     _add_motors(osim, model)
     return model
 
@@ -499,9 +507,11 @@ class OpenSimPlant:
         *,
         dt: float = 0.001,
         accuracy: float = HUMAN_ACCURACY,
+        muscles: bool = True,
     ) -> OpenSimPlant:
         """The ``opensim-human`` plant (see :func:`build_human_model`), muscles passive."""
-        return cls(build_human_model(path), dt=dt, accuracy=accuracy, passive_muscles=True)
+        model = build_human_model(path, muscles=muscles)
+        return cls(model, dt=dt, accuracy=accuracy, passive_muscles=muscles)
 
     def _new_manager(self) -> Any:
         osim = self._osim
@@ -780,7 +790,12 @@ def plant_for(scenario: Scenario, *, accuracy: float | None = None) -> OpenSimPl
     )
 
 
-def simulate_opensim(scenario: Scenario, *, accuracy: float | None = None) -> Result:
+def simulate_opensim(
+    scenario: Scenario,
+    *,
+    accuracy: float | None = None,
+    plant: OpenSimPlant | None = None,
+) -> Result:
     """Run a scenario against its OpenSim plant; :func:`exoctl.simulate` calls this.
 
     Parameters
@@ -789,6 +804,10 @@ def simulate_opensim(scenario: Scenario, *, accuracy: float | None = None) -> Re
         ``plant`` is ``"opensim-leg"`` or ``"opensim-human"``.
     accuracy : float, optional
         Integrator accuracy; default :data:`LEG_ACCURACY` / :data:`HUMAN_ACCURACY`.
+    plant : OpenSimPlant, optional
+        Run against this plant instead of the one `scenario` names (e.g.
+        ``OpenSimPlant.human(muscles=False)``); it is reset to the scenario's initial state.
+        `accuracy` is then ignored.
 
     Returns
     -------
@@ -821,7 +840,8 @@ def simulate_opensim(scenario: Scenario, *, accuracy: float | None = None) -> Re
         )
     except _core.ConfigError as exc:
         raise _core.ConfigError(f"controller {scenario.controller!r}: {exc}") from None
-    plant = plant_for(scenario, accuracy=accuracy)
+    if plant is None:
+        plant = plant_for(scenario, accuracy=accuracy)
     plant.reset(x0)
     check = plant.check_timing(leg)
     if not check.ok:
