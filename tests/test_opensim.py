@@ -23,6 +23,9 @@ from exoctl import opensim_plant
 from exoctl.opensim_plant import OpenSimNotInstalledError, OpenSimPlant
 from exoctl.scenario import LegSpec, Scenario
 
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "scripts"))
+from _replay import builtin_open_loop  # scripts/ is not a package
+
 CONTROLLERS = ("afoftsmc", "csmc", "ftsmc")
 
 
@@ -48,35 +51,6 @@ def _fail_without_opensim() -> None:
 
 
 # --------------------------------------------------------------------------- built-in plant
-
-
-def builtin_open_loop(
-    leg: exoctl.Leg, x0: Sequence[float], tau: np.ndarray, dt: float
-) -> np.ndarray:
-    """The built-in continuous plant driven open loop: RK4, one step per period, torque held.
-
-    ``_core`` has no open-loop plant call (only the closed-loop ``simulate``), so this
-    replays the plant's algorithm on the core's own ``M``, ``C`` and ``G``;
-    ``test_open_loop_helper_is_the_builtin_plant`` checks it against ``_core.simulate``.
-    Returns the states ``x(k)``, shape (4, N) for ``tau`` of shape (2, N).
-    """
-
-    def f(x: np.ndarray, u: np.ndarray) -> np.ndarray:
-        q, qd = x[:2], x[2:]
-        rhs = u - leg.coriolis(q, qd) @ qd - leg.gravity(q)
-        return np.concatenate([qd, np.linalg.solve(leg.mass_matrix(q), rhs)])
-
-    x = np.array(x0, dtype=np.float64)
-    out = np.empty((4, tau.shape[1]))
-    for k in range(tau.shape[1]):
-        out[:, k] = x
-        u = tau[:, k]
-        k1 = f(x, u)
-        k2 = f(x + 0.5 * dt * k1, u)
-        k3 = f(x + 0.5 * dt * k2, u)
-        k4 = f(x + dt * k3, u)
-        x = x + dt / 6.0 * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
-    return out
 
 
 def test_open_loop_helper_is_the_builtin_plant() -> None:
@@ -406,3 +380,35 @@ def test_cli_paper_on_opensim_leg(tmp_path: Path, capsys: pytest.CaptureFixture[
     assert (tmp_path / "fig3_tracking.png").is_file()
     saved = Scenario.load(tmp_path / "scenario.toml")
     assert saved.plant == "opensim-leg"
+
+
+# --------------------------------------------------------------------------- scripts
+
+
+def _script(*args: str) -> str:
+    import subprocess
+
+    repo = Path(__file__).resolve().parents[1]
+    proc = subprocess.run(
+        [sys.executable, str(repo / "scripts" / args[0]), *args[1:]],
+        capture_output=True,
+        text=True,
+        check=True,
+        cwd=repo,
+    )
+    return proc.stdout
+
+
+@needs_opensim
+def test_bench_script_splits_the_step() -> None:
+    out = _script("bench_opensim.py", "--plant", "opensim-leg", "--leg-duration", "0.2")
+    for part in ("read", "controller", "write", "integrate", "bookkeeping"):
+        assert f"  {part} " in out
+    assert "exoctl share (controller + bookkeeping):" in out
+
+
+@needs_opensim
+def test_accuracy_script_sections() -> None:
+    out = _script("opensim_accuracy.py", "--skip-human")
+    assert "accuracy 1e-10: |dq| vs built-in" in out
+    assert out.count("ok = True") == 2

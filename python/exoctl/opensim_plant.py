@@ -674,10 +674,12 @@ class OpenSimPlant:
         for k in range(n):
             st = manager.getState()
             x = (hip.getValue(st), knee.getValue(st), hip.getSpeedValue(st), knee.getSpeedValue(st))
-            if not all(map(isfinite, x)):
+            # One sum is finite exactly when every term is (NaN and inf propagate; an
+            # overflow needs values near 1e308, a divergence anyway).
+            if not isfinite(x[0] + x[1] + x[2] + x[3]):
                 raise self._diverged(k, xs, us, ss, reference, disturbance, "state")
             u, s = step(x, reference[k], reference[k + 1])
-            if not all(map(isfinite, (*u, *s))):
+            if not isfinite(u[0] + u[1] + s[0] + s[1]):
                 raise self._diverged(k, xs, us, ss, reference, disturbance, "torque")
             xs.append(x)
             us.append(u)
