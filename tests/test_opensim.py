@@ -377,6 +377,10 @@ def test_cli_paper_on_opensim_leg(tmp_path: Path, capsys: pytest.CaptureFixture[
     assert cli.main(["paper", "--plant", "opensim-leg", "--out", str(tmp_path)]) == 0
     out = capsys.readouterr().out
     assert "plant=opensim-leg, N=3000" in out
+    # docs/opensim.md quotes this table.
+    table = out.strip().split("\n\n")[0].strip()
+    docs = (Path(__file__).resolve().parents[1] / "docs" / "opensim.md").read_text("utf-8")
+    assert table in docs, "docs/opensim.md's opensim-leg table is stale"
     assert (tmp_path / "fig3_tracking.png").is_file()
     saved = Scenario.load(tmp_path / "scenario.toml")
     assert saved.plant == "opensim-leg"
