@@ -142,6 +142,26 @@ def test_leg_model_maps_leg_params_exactly() -> None:
         assert motor.getOptimalForce() == 1.0 and motor.get_coordinate() == c
 
 
+@needs_opensim
+def test_plant_errors_and_divergence() -> None:
+    import opensim
+
+    with pytest.raises(exoctl.ConfigError, match="no coordinate 'hip_flexion_r'"):
+        OpenSimPlant(opensim.Model(), dt=0.001, accuracy=1e-8)
+    leg = exoctl.Leg.winter()
+    plant = OpenSimPlant.leg(leg)
+    with pytest.raises(RuntimeError, match="reset"):
+        plant.step((0.0, 0.0))
+    plant.reset((0.1, -0.2, 0.0, 0.0))
+    ref = [(0.1, -0.2, 0.0, 0.0)] * 11
+    ref[6] = (math.nan, -0.2, 0.0, 0.0)  # the controller looks one step ahead: step 5
+    with pytest.raises(exoctl.DivergenceError) as err:
+        plant.run(exoctl.Controller("csmc", leg=leg), ref, [(0.0, 0.0)] * 10)
+    assert err.value.step == 5 and err.value.t == pytest.approx(0.005)
+    partial = exoctl.Result.from_arrays(Scenario.paper(), err.value.partial)
+    assert partial.q.shape == (2, 5) and np.all(np.isfinite(partial.tau))
+
+
 # --------------------------------------------------------------------------- timing check
 
 

@@ -482,10 +482,14 @@ class OpenSimPlant:
         self.accuracy = float(accuracy)
         self._passive_muscles = passive_muscles
         self.model = model
+        coordinates, forces = model.getCoordinateSet(), model.getForceSet()
+        for c in COORDINATES:
+            if not coordinates.contains(c):
+                raise _core.ConfigError(f"OpenSimPlant: the model has no coordinate {c!r}")
+            if not forces.contains(f"{c}_exo"):
+                raise _core.ConfigError(f"OpenSimPlant: the model has no actuator {c + '_exo'!r}")
         self._default_state = model.initSystem()
-        coordinates = model.getCoordinateSet()
         self._coords = tuple(coordinates.get(c) for c in COORDINATES)
-        forces = model.getForceSet()
         self._motors = tuple(
             osim.CoordinateActuator.safeDownCast(forces.get(f"{c}_exo")) for c in COORDINATES
         )
@@ -559,8 +563,13 @@ class OpenSimPlant:
         self._manager.initialize(self._osim.State(self._initial))
         self.k = 0
 
+    def _require_reset(self) -> None:
+        if self._manager is None:
+            raise RuntimeError("OpenSimPlant: call reset(x0) first")
+
     def state(self) -> X4:
         """The current ``x = (q1, q2, q̇1, q̇2)`` (rad, rad/s)."""
+        self._require_reset()
         st = self._manager.getState()
         hip, knee = self._coords
         return (
@@ -581,6 +590,7 @@ class OpenSimPlant:
         The torque is set on the Manager's own state, then the Manager integrates to
         exactly ``(k + 1) T``.
         """
+        self._require_reset()
         st = self._manager.getState()
         self._motors[0].setOverrideActuation(st, float(tau[0]))
         self._motors[1].setOverrideActuation(st, float(tau[1]))
@@ -603,8 +613,7 @@ class OpenSimPlant:
         -------
         TimingCheck
         """
-        if self._initial is None:
-            raise RuntimeError("OpenSimPlant.check_timing needs a reset() first")
+        self._require_reset()
         x0 = np.array(self.state())
         self.step((0.0, 0.0))
         free = np.array(self.state())
@@ -660,6 +669,7 @@ class OpenSimPlant:
             If the state, torque or sliding variable stops being finite, or OpenSim's
             integrator fails; ``partial`` holds the steps done.
         """
+        self._require_reset()
         n = len(reference) - 1
         manager = self._manager
         hip, knee = self._coords
