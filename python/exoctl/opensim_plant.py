@@ -37,6 +37,7 @@ only when an OpenSim plant is built, and its absence raises
 
 from __future__ import annotations
 
+import functools
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -404,8 +405,11 @@ def extract_leg(path: str | Path | None = None) -> LegExtraction:
     )
 
 
+@functools.lru_cache(maxsize=1)
 def subject01_leg() -> LegParams:
     """The controller's nominal leg for ``opensim-human``: :func:`extract_leg` of subject01.
+
+    Computed once per process (the bundled file does not change).
 
     Returns
     -------
