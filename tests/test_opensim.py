@@ -374,6 +374,7 @@ def test_missing_opensim_raises_with_install_hint(monkeypatch: pytest.MonkeyPatc
         exoctl.simulate(sc)
     assert isinstance(err.value, exoctl.ConfigError)
     assert isinstance(err.value, ImportError)
+    opensim_plant.subject01_leg.cache_clear()  # as in a process that never had opensim
     with pytest.raises(OpenSimNotInstalledError):
         Scenario.paper(plant="opensim-human")
 
