@@ -20,6 +20,7 @@ __all__ = [
     "__version__",
     "check_controller",
     "controller_defaults",
+    "disturbance_series",
     "exoskeleton_limits",
     "integrate",
     "simulate",
@@ -130,6 +131,9 @@ class Controller:
     def params(self) -> dict[str, _ParamValue]: ...
 
 def controller_defaults(name: str) -> dict[str, _ParamValue]: ...
+def disturbance_series(
+    *, kind: str, amplitude: float, frequency: float, steps: int, dt: float
+) -> _Array: ...
 def exoskeleton_limits() -> dict[str, list[float]]: ...
 def integrate(
     *,

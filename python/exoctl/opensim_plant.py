@@ -767,14 +767,14 @@ def disturbance_series(scenario: Scenario) -> list[tuple[float, float]]:
         (``"sin_time"``) or zeros (``"none"``), N·m.
     """
     spec = scenario.disturbance
-    k = np.arange(scenario.n_steps, dtype=np.float64)
-    if spec.kind == "paper":
-        v = spec.amplitude * np.sin(k)
-    elif spec.kind == "sin_time":
-        v = spec.amplitude * np.sin(2.0 * math.pi * spec.frequency * k * scenario.dt)
-    else:
-        v = np.zeros_like(k)
-    return [(float(a), float(-a)) for a in v]
+    xi = _core.disturbance_series(
+        kind=spec.kind,
+        amplitude=spec.amplitude,
+        frequency=spec.frequency,
+        steps=scenario.n_steps,
+        dt=scenario.dt,
+    )
+    return [(float(a), float(b)) for a, b in xi.T]
 
 
 def plant_for(scenario: Scenario, *, accuracy: float | None = None) -> OpenSimPlant:

@@ -24,7 +24,8 @@ mod _core {
     use crate::leg::PyLeg;
     #[pymodule_export]
     use crate::sim::{
-        check_controller, controller_defaults, exoskeleton_limits, integrate, simulate,
+        check_controller, controller_defaults, disturbance_series, exoskeleton_limits, integrate,
+        simulate,
     };
 
     #[pymodule_init]

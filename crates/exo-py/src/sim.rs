@@ -2,7 +2,7 @@
 
 use exo_core::prelude::*;
 use numpy::ndarray::{Array1, Array2, ArrayView2};
-use numpy::{IntoPyArray, PyReadonlyArray1, PyReadonlyArray2};
+use numpy::{IntoPyArray, PyArray2, PyReadonlyArray1, PyReadonlyArray2};
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 
@@ -70,6 +70,31 @@ pub fn integrate<'py>(
         d.set_item(key, a.into_pyarray(py))?;
     }
     Ok(d)
+}
+
+/// The disturbance torque the runner applies at steps `k = 0..steps`, shape `(2, steps)`:
+/// for loops outside exoctl (OpenSim), so every plant gets the same numbers.
+#[pyfunction]
+#[pyo3(signature = (*, kind, amplitude, frequency, steps, dt))]
+pub fn disturbance_series<'py>(
+    py: Python<'py>,
+    kind: &str,
+    amplitude: f64,
+    frequency: f64,
+    steps: usize,
+    dt: f64,
+) -> PyResult<Bound<'py, PyArray2<f64>>> {
+    let d = disturbance(py, kind, amplitude, frequency)?;
+    d.validate().map_err(PyExoError)?;
+    let values: Vec<nalgebra::Vector2<f64>> = (0..steps).map(|k| d.at(k, dt)).collect();
+    let flat: Vec<f64> = values
+        .iter()
+        .map(|v| v.x)
+        .chain(values.iter().map(|v| v.y))
+        .collect();
+    Array2::from_shape_vec((2, steps), flat)
+        .map(|a| a.into_pyarray(py))
+        .map_err(|e| config_error(py, format!("internal shape error: {e}")))
 }
 
 /// The documented exoskeleton safety profile: actuator limits and joint range.
