@@ -145,3 +145,17 @@ def test_batch_releases_the_gil_while_it_computes() -> None:
         count += 1
     thread.join()
     assert count > 100_000, count
+
+
+def test_opensim_plants_run_in_order_beside_core_runs() -> None:
+    pytest.importorskip("opensim")
+    base = Scenario.paper().replace(duration=0.02)
+    scenarios = [
+        base.replace(plant="opensim-leg"),
+        base.replace(controller="csmc"),
+        base.replace(plant="opensim-leg", controller="ftsmc"),
+    ]
+    batch = exoctl.simulate_batch(scenarios)
+    for sc, got in zip(scenarios, batch, strict=True):
+        assert got.scenario.plant == sc.plant
+        _assert_same(got, exoctl.simulate(sc))

@@ -21,6 +21,7 @@ __all__ = [
     "batch_threads",
     "check_controller",
     "controller_defaults",
+    "disturbance_series",
     "exoskeleton_limits",
     "integrate",
     "simulate",
@@ -144,6 +145,9 @@ def controller_defaults(name: str) -> dict[str, _ParamValue]:
     -2 < lambda < 1; worth it for memories of about 1000 samples and more).
     """
 
+def disturbance_series(
+    *, kind: str, amplitude: float, frequency: float, steps: int, dt: float
+) -> _Array: ...
 def exoskeleton_limits() -> dict[str, list[float]]: ...
 def integrate(
     *,

@@ -3,7 +3,10 @@
 The Python side only prepares inputs: it fits the reference, samples it (and its analytic
 velocity) at ``t_k = k * dt`` for ``k = 0..N`` (the controllers look one step ahead, so
 ``x_d(N)`` is needed for step ``N - 1``), forms ``x0 = x_d(0) - e0`` and builds the legs.
-Dynamics and control laws run in Rust (``exoctl._core.simulate``).
+Dynamics and control laws run in Rust (``exoctl._core.simulate``). The OpenSim plants
+(``"opensim-leg"``, ``"opensim-human"``) run the Rust controller per step against OpenSim
+instead (:func:`exoctl.opensim_plant.simulate_opensim`) and return the same
+:class:`Result`.
 """
 
 from __future__ import annotations
@@ -194,7 +197,9 @@ def simulate(scenario: Scenario) -> Result:
     Raises
     ------
     ConfigError
-        For invalid controller parameters (checked by the core) or reference data.
+        For invalid controller parameters (checked by the core) or reference data;
+        ``exoctl.opensim_plant.OpenSimNotInstalledError`` (a ConfigError and ImportError)
+        for an OpenSim plant without ``opensim`` installed.
     DivergenceError
         If the state, torque or sliding variable stops being finite; its ``partial``
         attribute holds the steps done (``Result.from_arrays(scenario, err.partial)``
@@ -204,6 +209,10 @@ def simulate(scenario: Scenario) -> Result:
     """
     if not isinstance(scenario, Scenario):
         raise TypeError(f"simulate() needs a Scenario, got {type(scenario).__name__}")
+    if scenario.plant.startswith("opensim-"):
+        from exoctl.opensim_plant import simulate_opensim
+
+        return simulate_opensim(scenario)
     kwargs = _core_kwargs(scenario)
     try:
         out = _core.simulate(**kwargs)
@@ -227,7 +236,9 @@ def simulate_batch(
 
     Each run is bit-identical to ``simulate(scenario)``; results come back in input order.
     Scenarios that share a reference (same :class:`~exoctl.ReferenceSpec`, ``dt`` and
-    ``duration``) share one sampling of it.
+    ``duration``) share one sampling of it, and their ``t``, ``q_ref`` and ``qd_ref``
+    arrays are the same read-only arrays. Runs on an OpenSim plant (``plant =
+    "opensim-..."``) step in Python and run one after another, after the others.
 
     Parameters
     ----------
@@ -270,32 +281,41 @@ def simulate_batch(
     for i, sc in enumerate(scenarios):
         if not isinstance(sc, Scenario):
             raise TypeError(f"scenarios[{i}] is not a Scenario but a {type(sc).__name__}")
+    # Runs of the built-in plants go to the core's parallel batch; OpenSim plants step in
+    # Python (they hold the GIL) and run one after another.
+    in_core = [i for i, sc in enumerate(scenarios) if not sc.plant.startswith("opensim-")]
     references: dict[tuple[Any, float, int], tuple[Array, Array]] = {}
     jobs = []
-    for sc in scenarios:
+    for i in in_core:
+        sc = scenarios[i]
         key = (sc.reference, sc.dt, sc.n_steps)
         if key not in references:
             references[key] = reference_trajectory(sc)
         jobs.append(_core_kwargs(sc, references[key]))
-    outcomes = _core.simulate_batch(jobs)
-    results: list[Result | _core.ExoError] = []
-    first_error: int | None = None
-    for i, (sc, out) in enumerate(zip(scenarios, outcomes, strict=True)):
-        if isinstance(out, BaseException):
-            if isinstance(out, _core.ConfigError):
-                out = _with_controller(out, sc)
-            results.append(out)
-            if first_error is None:
-                first_error = i
+    slots: list[Result | _core.ExoError | None] = [None] * len(scenarios)
+    for i, out in zip(in_core, _core.simulate_batch(jobs), strict=True):
+        sc = scenarios[i]
+        if isinstance(out, _core.ConfigError):
+            slots[i] = _with_controller(out, sc)
+        elif isinstance(out, _core.ExoError):
+            slots[i] = out
         else:
-            results.append(Result.from_arrays(sc, out))
+            slots[i] = Result.from_arrays(sc, out)
+    for i, sc in enumerate(scenarios):
+        if slots[i] is None:
+            try:
+                slots[i] = simulate(sc)
+            except _core.ExoError as failure:
+                slots[i] = failure
+    results = [r for r in slots if r is not None]
+    first_error = next((i for i, r in enumerate(results) if isinstance(r, _core.ExoError)), None)
     if first_error is None:
         return results
     if on_error == "return":
         return results
-    exc = results[first_error]
-    assert isinstance(exc, _core.ExoError)
-    raise _annotated(exc, first_error, results) from None
+    first = results[first_error]
+    assert isinstance(first, _core.ExoError)
+    raise _annotated(first, first_error, results) from None
 
 
 def _annotated(
