@@ -27,10 +27,11 @@ use crate::simd;
 mod soe;
 pub use soe::{DEFAULT_SOE_WINDOW, SoeOperator};
 
-/// Largest memory accepted, in samples: 10⁷. A two-channel operator then holds 320 MB of
-/// samples (the window is stored twice) and 80 MB of weights, and a step costs about
-/// 2·10⁷ multiply-adds — a study setting, far beyond a 1 kHz real-time budget; larger is
-/// a configuration mistake.
+/// Largest memory accepted, in samples: 10⁷. A two-channel [`GlOperator`] then holds
+/// 320 MB of samples (the window is stored twice) and 80 MB of weights, and a step costs
+/// about 2·10⁷ multiply-adds — a study setting, far beyond a 1 kHz real-time budget; a
+/// two-channel [`SoeOperator`] holds 160 MB and steps in under 100 ns. Larger is a
+/// configuration mistake.
 pub const MAX_MEMORY: usize = 10_000_000;
 
 /// GL weights `w_j`, `j = 0..=memory`, for order `lambda`.

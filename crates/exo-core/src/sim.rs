@@ -420,7 +420,7 @@ impl Job<'_> {
 /// a scratch trace reused by its thread, and `extract(&trace, result)` turns it into the
 /// `T` returned for that job, in input order. A trace of a few hundred kilobytes per run
 /// is then written into memory the thread already has instead of freshly mapped pages
-/// (on the benchmark machine the page faults of fresh traces cost about a sixth of a
+/// (on the benchmark machine the page faults of fresh traces are a visible share of a
 /// paper run). The runs are computed exactly as by [`simulate_batch`].
 pub fn simulate_batch_map<T, F>(jobs: &[Job<'_>], extract: F) -> Vec<T>
 where

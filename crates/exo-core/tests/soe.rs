@@ -89,6 +89,12 @@ fn weights_match_over_orders_and_memories() {
         }
     }
     println!("worst relative weight error: {worst:e}");
+    for memory in [100, 1000, 1_000_000] {
+        let m = SoeOperator::<1>::new(-1.7, memory, H)
+            .unwrap()
+            .exponentials();
+        println!("λ=-1.7 L={memory}: {m} exponentials");
+    }
 }
 
 #[test]
@@ -212,7 +218,10 @@ fn million_sample_memory_every_order() {
         for memory in [100_000usize, 1_000_000] {
             let steps = memory + memory / 10 + 1000;
             let worst = check_long(lambda, memory, steps);
-            println!("λ={lambda} L={memory}: worst relative error {worst:e}");
+            let m = SoeOperator::<1>::new(lambda, memory, H)
+                .unwrap()
+                .exponentials();
+            println!("λ={lambda} L={memory}: {m} exponentials, worst relative error {worst:e}");
         }
     }
 }

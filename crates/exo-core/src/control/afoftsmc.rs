@@ -71,7 +71,7 @@ pub struct AfoftsmcParams {
     pub fractional_at: FractionalAt,
     /// Kernel of the GL operator. [`FractionalKernel::Exact`] (default) is the paper's
     /// sum, O(L) per step; [`FractionalKernel::Soe`] keeps the newest 32 samples exact and
-    /// compresses the older weights into about 4.6 exponentials per decade of `L`, O(1) in
+    /// compresses the older weights into 5 to 7 exponentials per decade of `L`, O(1) in
     /// `L` per step and within about 10⁻⁹ relative of the exact weights (needs
     /// −2 < λ < 1). For long memories only: at the default `L = 100` it is not faster.
     pub fractional_kernel: FractionalKernel,

@@ -29,7 +29,8 @@
 //! ŵ_j = Σ_{q≤3} ρ_q u^q + Σ_m γ_m φ_m(u),   u = j − n₀,   φ_m(u) = r_m^u (A) or 1 − r_m^u (B)
 //! ```
 //!
-//! with about 4.6 exponentials per decade of `L/n₀` (47 for `L = 10⁶`, `n₀ = 32`). The
+//! with one exponential per step `h` of `ln t` over `[10⁻³/L, 36/n₀]`: about 5 per decade
+//! of `L` for λ ≤ −0.9, up to 6.6 as λ → 1 (47 for `L = 10⁶`, `n₀ = 32`, λ = −1.7). The
 //! step `h` shrinks from 0.45 (λ ≤ −0.9) to 0.35 (λ → 1), where the rule needs it, so
 //! that the measured relative weight error `max |ŵ_j − w_j| / |w_j|` stays below about
 //! 10⁻⁹ for every `−2 < λ < 1` and `L ≤ 10⁷` (`tests/soe.rs`). An input-independent
