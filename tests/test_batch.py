@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import os
+import signal
 import threading
 
 import numpy as np
@@ -159,3 +161,16 @@ def test_opensim_plants_run_in_order_beside_core_runs() -> None:
     for sc, got in zip(scenarios, batch, strict=True):
         assert got.scenario.plant == sc.plant
         _assert_same(got, exoctl.simulate(sc))
+
+
+def test_ctrl_c_stops_a_batch_between_chunks() -> None:
+    # 32 chunks of 64 runs (about a third of a second on two cores); SIGINT arrives after
+    # a few chunks and the check between chunks raises KeyboardInterrupt.
+    jobs = [_core_kwargs(Scenario.paper().replace(controller="csmc", duration=1.0))] * 2048
+    timer = threading.Timer(0.03, os.kill, (os.getpid(), signal.SIGINT))
+    timer.start()
+    try:
+        with pytest.raises(KeyboardInterrupt):
+            _core.simulate_batch(jobs)
+    finally:
+        timer.cancel()
