@@ -436,7 +436,14 @@ where
         }
         jobs.par_iter()
             .with_max_len(1)
-            .map(|job| SCRATCH.with(|s| job.run_into(&mut s.borrow_mut(), &extract)))
+            .map(|job| {
+                SCRATCH.with(|s| match s.try_borrow_mut() {
+                    Ok(mut scratch) => job.run_into(&mut scratch, &extract),
+                    // Re-entered on this thread (an `extract` that runs rayon work can make
+                    // the thread pick up another job): that job gets its own trace.
+                    Err(_) => job.run_into(&mut Trace::new(job.steps()), &extract),
+                })
+            })
             .collect()
     }
     #[cfg(not(feature = "parallel"))]
