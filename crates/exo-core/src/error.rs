@@ -43,6 +43,13 @@ pub enum Error {
         /// Time of that step in seconds.
         t: f64,
     },
+    /// The caller asked the run to stop (see `sim::simulate_interruptible`).
+    Interrupted {
+        /// Index of the first step not computed.
+        step: usize,
+        /// Its time in seconds.
+        t: f64,
+    },
     /// A joint left its allowed range: the run stopped safely (see `limits::JointRange`).
     JointLimit {
         /// Index of the first step whose state is outside the range.
@@ -80,6 +87,9 @@ impl fmt::Display for Error {
                 f,
                 "simulation diverged at step {step} (t = {t} s): state, torque or sliding variable not finite"
             ),
+            Error::Interrupted { step, t } => {
+                write!(f, "run interrupted at step {step} (t = {t} s)")
+            }
             Error::JointLimit { step, t, joint, q } => write!(
                 f,
                 "safe stop at step {step} (t = {t} s): {} angle {q:.4} rad is outside its allowed range",

@@ -69,6 +69,6 @@ pub mod prelude {
     pub use crate::plant::{ContinuousPlant, DEFAULT_SUBSTEPS, Disturbance, Plant, PlantKind};
     pub use crate::sim::{
         Job, Outcome, Safety, Scenario, Trace, run, run_guarded, simulate, simulate_batch,
-        simulate_batch_map, simulate_with,
+        simulate_batch_map, simulate_interruptible, simulate_with,
     };
 }

@@ -235,6 +235,36 @@ pub fn run_guarded<C: Controller>(
     range: Option<&JointRange>,
     out: &mut Trace,
 ) -> Result<(), Error> {
+    let mut always = |_: usize| true;
+    run_impl(
+        controller,
+        plant,
+        reference,
+        disturbance,
+        x0,
+        dt,
+        range,
+        out,
+        &mut always,
+    )
+}
+
+/// Steps between two calls of a run's `keep_going` hook: about 10–50 ms of a paper run,
+/// so an interrupt is answered promptly and the hook costs nothing measurable.
+pub const INTERRUPT_CHECK_EVERY: usize = 1 << 15;
+
+#[allow(clippy::too_many_arguments)]
+fn run_impl<C: Controller>(
+    controller: &mut C,
+    plant: &Plant,
+    reference: &[State],
+    disturbance: &Disturbance,
+    x0: State,
+    dt: f64,
+    range: Option<&JointRange>,
+    out: &mut Trace,
+    keep_going: &mut dyn FnMut(usize) -> bool,
+) -> Result<(), Error> {
     let steps = reference.len().saturating_sub(1);
     if steps == 0 {
         return Err(Error::InvalidLength {
@@ -285,6 +315,9 @@ pub fn run_guarded<C: Controller>(
     }
     for k in 0..steps {
         let t = k as f64 * dt;
+        if k > 0 && k % INTERRUPT_CHECK_EVERY == 0 && !keep_going(k) {
+            return Err(Error::Interrupted { step: k, t });
+        }
         let c = controller.step(&x, &reference[k], &reference[k + 1]);
         if !(c.tau.iter().all(|v| v.is_finite()) && c.s.iter().all(|v| v.is_finite())) {
             return Err(Error::Diverged { step: k, t });
@@ -325,16 +358,32 @@ pub fn simulate_with(
     reference: &[State],
     out: &mut Trace,
 ) -> Result<(), Error> {
+    simulate_interruptible(scenario, safety, reference, out, &mut |_| true)
+}
+
+/// [`simulate_with`] that asks `keep_going(step)` every [`INTERRUPT_CHECK_EVERY`] steps
+/// and stops with [`Error::Interrupted`] (keeping the steps before) when it says no —
+/// e.g. to answer Ctrl-C during a long run from Python.
+///
+/// # Errors
+/// As [`simulate_with`], plus [`Error::Interrupted`].
+pub fn simulate_interruptible(
+    scenario: &Scenario,
+    safety: &Safety,
+    reference: &[State],
+    out: &mut Trace,
+    keep_going: &mut dyn FnMut(usize) -> bool,
+) -> Result<(), Error> {
     let (controller, plant) = prepare(scenario, safety, reference)?;
     let range = safety.joint_range.as_ref();
     let (d, x0, dt) = (&scenario.disturbance, scenario.x0, scenario.dt);
     if safety.actuator.is_none() {
         // No wrapper at all: the paper reproduction runs the bare controller.
         let mut c = controller;
-        run_guarded(&mut c, &plant, reference, d, x0, dt, range, out)
+        run_impl(&mut c, &plant, reference, d, x0, dt, range, out, keep_going)
     } else {
         let mut c = Limited::new(controller, safety.actuator, dt)?;
-        run_guarded(&mut c, &plant, reference, d, x0, dt, range, out)
+        run_impl(&mut c, &plant, reference, d, x0, dt, range, out, keep_going)
     }
 }
 
@@ -388,8 +437,19 @@ pub struct Outcome {
 impl Job<'_> {
     /// Runs this job alone: [`simulate_with`] into a trace allocated here.
     pub fn run(&self) -> Outcome {
+        self.run_interruptible(&mut |_| true)
+    }
+
+    /// [`Job::run`] with the `keep_going` hook of [`simulate_interruptible`].
+    pub fn run_interruptible(&self, keep_going: &mut dyn FnMut(usize) -> bool) -> Outcome {
         let mut trace = Trace::new(self.steps());
-        let result = simulate_with(self.scenario, self.safety, self.reference, &mut trace);
+        let result = simulate_interruptible(
+            self.scenario,
+            self.safety,
+            self.reference,
+            &mut trace,
+            keep_going,
+        );
         Outcome { trace, result }
     }
 

@@ -94,3 +94,38 @@ fn refuses_mismatched_dt_and_damaged_buffers() {
         "{err:?}"
     );
 }
+
+#[test]
+fn interrupt_hook_stops_the_run_and_keeps_the_steps_before() {
+    let leg = LegParams::paper_subject();
+    let steps = 3 * exo_core::sim::INTERRUPT_CHECK_EVERY;
+    let reference = common::gait_reference(steps, PAPER_DT);
+    let sc = Scenario {
+        nominal: leg,
+        true_leg: leg,
+        controller: ControllerConfig::Csmc(CsmcParams::default()),
+        plant: PlantKind::default(),
+        disturbance: Disturbance::None,
+        x0: reference[0],
+        dt: PAPER_DT,
+    };
+    let mut calls = Vec::new();
+    let mut tr = Trace::new(steps);
+    let mut hook = |k: usize| {
+        calls.push(k);
+        calls.len() < 2
+    };
+    let err =
+        simulate_interruptible(&sc, &Safety::NONE, &reference, &mut tr, &mut hook).unwrap_err();
+    let every = exo_core::sim::INTERRUPT_CHECK_EVERY;
+    assert_eq!(calls, vec![every, 2 * every]);
+    assert!(
+        matches!(err, Error::Interrupted { step, .. } if step == 2 * every),
+        "{err:?}"
+    );
+    assert_eq!(tr.len(), 2 * every);
+    // Saying yes throughout is a normal run.
+    let mut full = Trace::new(steps);
+    simulate_interruptible(&sc, &Safety::NONE, &reference, &mut full, &mut |_| true).unwrap();
+    assert_eq!(full.len(), steps);
+}

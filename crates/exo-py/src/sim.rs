@@ -386,7 +386,22 @@ pub fn simulate<'py>(
         joint_max,
         &mut References::default(),
     )?;
-    let outcome = py.detach(move || inputs.job().run());
+    // Ctrl-C: every `INTERRUPT_CHECK_EVERY` steps the run briefly re-attaches to look
+    // for a pending signal; the handler's exception (KeyboardInterrupt) is raised here.
+    let mut interrupt: Option<PyErr> = None;
+    let outcome = py.detach(|| {
+        let mut keep_going = |_: usize| match Python::attach(|py| py.check_signals()) {
+            Ok(()) => true,
+            Err(e) => {
+                interrupt = Some(e);
+                false
+            }
+        };
+        inputs.job().run_interruptible(&mut keep_going)
+    });
+    if let Some(e) = interrupt {
+        return Err(e);
+    }
     outcome_to_py(py, outcome)
 }
 
