@@ -3,15 +3,13 @@
 //! `s_c(k) = c ∘ e(k) + ė(k)`, and the torque makes the nominal model obey
 //! `s_c(k+1) = (1 − q_c T) s_c(k) − ε_c T sgn(s_c(k))`.
 
-use nalgebra::Vector2;
-
 use super::{
-    ControlOutput, Controller, non_negative2, positive2, reaching_rate2, scale, torque_for,
+    ControlOutput, Controller, gao_reaching_law, non_negative2, positive2, reaching_rate2, scale,
+    torque_for,
 };
 use crate::discrete::DiscreteModel;
 use crate::error::Error;
 use crate::leg::{LegParams, State};
-use crate::math::sgn;
 
 /// CSMC parameters; defaults are the paper's where it gives them.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -72,9 +70,7 @@ impl Controller for Csmc {
     fn step(&mut self, x: &State, x_ref: &State, x_ref_next: &State) -> ControlOutput {
         let t = self.model.dt();
         let s = scale(&self.p.c, &(x_ref.q - x.q)) + (x_ref.qd - x.qd);
-        let desired = Vector2::from_fn(|i, _| {
-            (1.0 - self.p.q_c[i] * t) * s[i] - self.p.eps[i] * t * sgn(s[i])
-        });
+        let desired = gao_reaching_law(&s, &self.p.q_c, &self.p.eps, t);
         let a = self.model.affine(x);
         ControlOutput {
             tau: torque_for(&a, &self.p.c, x_ref_next, &desired),

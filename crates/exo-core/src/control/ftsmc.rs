@@ -13,12 +13,13 @@
 use nalgebra::Vector2;
 
 use super::{
-    ControlOutput, Controller, non_negative2, positive2, reaching_rate2, scale, torque_for,
+    ControlOutput, Controller, gao_reaching_law, non_negative2, positive2, reaching_rate2, scale,
+    torque_for,
 };
 use crate::discrete::DiscreteModel;
 use crate::error::{Error, check};
 use crate::leg::{LegParams, State};
-use crate::math::{sgn, spow};
+use crate::math::spow;
 
 /// Which FTSMC control law to use; see the module docs.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
@@ -107,9 +108,7 @@ impl Controller for Ftsmc {
         let t = self.model.dt();
         let e = x_ref.q - x.q;
         let s = scale(&self.p.c1, &e) + (x_ref.qd - x.qd) + self.terminal(&e);
-        let gao = Vector2::from_fn(|i, _| {
-            (1.0 - self.p.q_c[i] * t) * s[i] - self.p.eps[i] * t * sgn(s[i])
-        });
+        let gao = gao_reaching_law(&s, &self.p.q_c, &self.p.eps, t);
         let a = self.model.affine(x);
         let target = match self.p.law {
             FtsmcLaw::Consistent => gao - self.terminal(&(x_ref_next.q - a.f.q)),

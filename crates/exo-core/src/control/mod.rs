@@ -57,6 +57,18 @@ pub(crate) fn torque_for(
     solve2(&a.b_lower, &(free - target))
 }
 
+/// Gao's discrete reaching law, the desired `s(k+1)` of CSMC and FTSMC:
+/// `(1 − q_c T) s(k) − ε T sgn(s(k))` per joint.
+#[inline]
+pub(crate) fn gao_reaching_law(
+    s: &Vector2<f64>,
+    q_c: &[f64; 2],
+    eps: &[f64; 2],
+    dt: f64,
+) -> Vector2<f64> {
+    Vector2::from_fn(|i, _| (1.0 - q_c[i] * dt) * s[i] - eps[i] * dt * crate::math::sgn(s[i]))
+}
+
 /// `c ∘ v`.
 #[inline]
 pub(crate) fn scale(c: &[f64; 2], v: &Vector2<f64>) -> Vector2<f64> {
