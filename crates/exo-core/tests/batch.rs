@@ -16,15 +16,11 @@ fn jobs_data() -> (Vec<Scenario>, Vec<Safety>) {
     let reference = common::gait_reference(1, PAPER_DT);
     let mut x0 = reference[0];
     x0.q[1] -= 0.05;
-    let base = Scenario {
-        nominal: leg,
-        true_leg: leg,
-        controller: ControllerConfig::Csmc(CsmcParams::default()),
-        plant: PlantKind::default(),
-        disturbance: Disturbance::PAPER,
+    let base = common::scenario(
+        ControllerConfig::Csmc(CsmcParams::default()),
+        Disturbance::PAPER,
         x0,
-        dt: PAPER_DT,
-    };
+    );
     let mut scenarios = Vec::new();
     let mut safeties = Vec::new();
     for (i, controller) in [

@@ -49,3 +49,18 @@ pub fn paper_controllers() -> Vec<ControllerConfig> {
         ControllerConfig::Afoftsmc(AfoftsmcParams::default()),
     ]
 }
+
+/// A run of `controller` on the paper's subject (nominal = true leg), default plant,
+/// T = 1 ms, from `x0`, under `disturbance`.
+pub fn scenario(controller: ControllerConfig, disturbance: Disturbance, x0: State) -> Scenario {
+    let leg = LegParams::paper_subject();
+    Scenario {
+        nominal: leg,
+        true_leg: leg,
+        controller,
+        plant: PlantKind::default(),
+        disturbance,
+        x0,
+        dt: PAPER_DT,
+    }
+}

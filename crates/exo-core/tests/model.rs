@@ -136,15 +136,7 @@ fn continuous_plant_accuracy() {
     x0.q[1] -= 0.0529;
     for controller in common::paper_controllers() {
         let name = controller.name();
-        let sc = Scenario {
-            nominal: p,
-            true_leg: p,
-            controller,
-            plant: PlantKind::default(),
-            disturbance: Disturbance::PAPER,
-            x0,
-            dt,
-        };
+        let sc = common::scenario(controller, Disturbance::PAPER, x0);
         let mut trace = Trace::new(3000);
         simulate(&sc, &reference, &mut trace).unwrap();
         let n = trace.capacity();

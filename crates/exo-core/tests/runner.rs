@@ -97,18 +97,13 @@ fn refuses_mismatched_dt_and_damaged_buffers() {
 
 #[test]
 fn interrupt_hook_stops_the_run_and_keeps_the_steps_before() {
-    let leg = LegParams::paper_subject();
     let steps = 3 * exo_core::sim::INTERRUPT_CHECK_EVERY;
     let reference = common::gait_reference(steps, PAPER_DT);
-    let sc = Scenario {
-        nominal: leg,
-        true_leg: leg,
-        controller: ControllerConfig::Csmc(CsmcParams::default()),
-        plant: PlantKind::default(),
-        disturbance: Disturbance::None,
-        x0: reference[0],
-        dt: PAPER_DT,
-    };
+    let sc = common::scenario(
+        ControllerConfig::Csmc(CsmcParams::default()),
+        Disturbance::None,
+        reference[0],
+    );
     let mut calls = Vec::new();
     let mut tr = Trace::new(steps);
     let mut hook = |k: usize| {

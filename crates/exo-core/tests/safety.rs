@@ -6,18 +6,13 @@ mod common;
 use exo_core::prelude::*;
 
 fn scenario() -> Scenario {
-    let leg = LegParams::paper_subject();
     let mut x0 = common::gait_sample(0.0).0;
     x0.q[1] -= 0.0529;
-    Scenario {
-        nominal: leg,
-        true_leg: leg,
-        controller: ControllerConfig::Afoftsmc(AfoftsmcParams::default()),
-        plant: PlantKind::default(),
-        disturbance: Disturbance::PAPER,
+    common::scenario(
+        ControllerConfig::Afoftsmc(AfoftsmcParams::default()),
+        Disturbance::PAPER,
         x0,
-        dt: PAPER_DT,
-    }
+    )
 }
 
 #[test]
