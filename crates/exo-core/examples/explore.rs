@@ -1,4 +1,6 @@
+//! A paper-like run from Rust: `cargo run -p exo-core --example explore -- afoftsmc 100`.
 use exo_core::prelude::*;
+
 fn main() {
     let args: Vec<String> = std::env::args().collect();
     let which = args.get(1).map(|s| s.as_str()).unwrap_or("afoftsmc");
@@ -41,33 +43,35 @@ fn main() {
         nominal: leg,
         true_leg: leg,
         controller: cfg,
-        plant: PlantKind::Continuous { substeps: 1 },
+        plant: Some(PlantKind::default()),
         disturbance: Disturbance::PAPER,
         x0,
         dt,
     };
-    let mut tr = Trace::new(n);
-    let r = simulate(&sc, &refs, &mut tr);
+    let job = match Job::new(sc, Safety::NONE, refs.into()) {
+        Ok(job) => job,
+        Err(e) => return println!("refused: {e}"),
+    };
+    let mut tr = Trace::default();
+    let r = job.run(&mut tr, RunOptions::default());
     println!("{r:?} len {}", tr.len());
     for k in (0..tr.len()).step_by(150) {
+        let s = tr.sample(k);
+        let e = s.reference.q - s.x.q;
         println!(
             "{:.3} e=({:+.5},{:+.5}) tau=({:+.2},{:+.2}) s=({:+.4},{:+.4})",
-            tr.t[k],
-            tr.q_ref[k] - tr.q[k],
-            tr.q_ref[n + k] - tr.q[n + k],
-            tr.tau[k],
-            tr.tau[n + k],
-            tr.s[k],
-            tr.s[n + k]
+            s.t, e[0], e[1], s.tau[0], s.tau[1], s.s[0], s.s[1]
         );
     }
-    let m = tr.len();
+    let m = tr.len() as f64;
     for j in 0..2 {
-        let e: Vec<f64> = (0..m)
-            .map(|k| tr.q_ref[j * n + k] - tr.q[j * n + k])
+        let e: Vec<f64> = tr.q_ref()[j]
+            .iter()
+            .zip(tr.q()[j])
+            .map(|(r, q)| r - q)
             .collect();
-        let rmse = (e.iter().map(|v| v * v).sum::<f64>() / m as f64).sqrt();
-        let mae = e.iter().map(|v| v.abs()).sum::<f64>() / m as f64;
+        let rmse = (e.iter().map(|v| v * v).sum::<f64>() / m).sqrt();
+        let mae = e.iter().map(|v| v.abs()).sum::<f64>() / m;
         let mx = e.iter().fold(0.0f64, |a, v| a.max(v.abs()));
         println!("joint {j}: rmse {rmse:.5} mae {mae:.5} max {mx:.5}");
     }

@@ -1,5 +1,6 @@
 //! The crate's one error type.
 
+use alloc::string::String;
 use core::fmt;
 
 /// Everything that can go wrong when building or running an exoctl system.
@@ -43,7 +44,30 @@ pub enum Error {
         /// Time of that step in seconds.
         t: f64,
     },
-    /// The caller asked the run to stop (see `sim::simulate_interruptible`).
+    /// A name (controller, plant, disturbance kind, …) that is not one of its choices.
+    UnknownName {
+        /// What was named: `"controller"`, `"plant"`, …
+        what: &'static str,
+        /// The name given (at most 80 characters of it).
+        given: String,
+        /// The valid names.
+        choices: &'static [&'static str],
+    },
+    /// A buffer of a run (a trace, a reference) could not be allocated.
+    OutOfMemory {
+        /// What was being allocated.
+        what: &'static str,
+        /// About how many bytes it needed.
+        bytes: usize,
+    },
+    /// The plant could not advance (a co-simulator failed, a Python plant raised).
+    PlantFailed {
+        /// Index of the step the plant was asked to compute.
+        step: usize,
+        /// Its time in seconds.
+        t: f64,
+    },
+    /// The caller asked the run to stop (a [`Watch`](crate::sim::Watch) said so).
     Interrupted {
         /// Index of the first step not computed.
         step: usize,
@@ -87,6 +111,23 @@ impl fmt::Display for Error {
                 f,
                 "simulation diverged at step {step} (t = {t} s): state, torque or sliding variable not finite"
             ),
+            Error::UnknownName {
+                what,
+                given,
+                choices,
+            } => {
+                write!(f, "unknown {what} `{given}`: expected one of ")?;
+                for (i, c) in choices.iter().enumerate() {
+                    write!(f, "{}\"{c}\"", if i == 0 { "" } else { ", " })?;
+                }
+                Ok(())
+            }
+            Error::OutOfMemory { what, bytes } => {
+                write!(f, "cannot allocate the {what}: about {bytes} bytes")
+            }
+            Error::PlantFailed { step, t } => {
+                write!(f, "the plant failed at step {step} (t = {t} s)")
+            }
             Error::Interrupted { step, t } => {
                 write!(f, "run interrupted at step {step} (t = {t} s)")
             }
@@ -104,6 +145,17 @@ impl core::error::Error for Error {}
 /// Checks shared by every constructor, so messages are uniform.
 pub(crate) mod check {
     use super::Error;
+    use alloc::string::String;
+
+    /// `Err(UnknownName)` for `given`, quoting at most 80 characters of it.
+    pub fn unknown(what: &'static str, given: &str, choices: &'static [&'static str]) -> Error {
+        let given: String = given.chars().take(80).collect();
+        Error::UnknownName {
+            what,
+            given,
+            choices,
+        }
+    }
 
     pub fn finite(name: &'static str, v: f64) -> Result<f64, Error> {
         if v.is_finite() {

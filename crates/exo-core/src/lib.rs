@@ -24,7 +24,7 @@
 //! let leg = LegParams::paper_subject();
 //! let dt = PAPER_DT;
 //! let mut ctrl = Afoftsmc::new(AfoftsmcParams::default(), leg, dt)?;
-//! let plant = Plant::new(PlantKind::default(), leg, dt)?;
+//! let plant = PlantModel::new(PlantKind::default(), leg, dt)?;
 //! // Hold the leg at 10° hip flexion, starting 0.05 rad off.
 //! let target = State::from_array([0.1745, 0.0, 0.0, 0.0]);
 //! let mut x = State::from_array([0.1245, 0.0, 0.0, 0.0]);
@@ -66,9 +66,12 @@ pub mod prelude {
     pub use crate::fractional::{Fractional, FractionalKernel, GlOperator, SoeOperator};
     pub use crate::leg::{LegParams, LinkMass, State};
     pub use crate::limits::{ActuatorLimits, JointRange, Limited};
-    pub use crate::plant::{ContinuousPlant, DEFAULT_SUBSTEPS, Disturbance, Plant, PlantKind};
+    pub use crate::plant::{
+        BuiltinPlant, ContinuousPlant, DEFAULT_SUBSTEPS, Disturbance, MAX_SUBSTEPS, Plant,
+        PlantKind, PlantModel,
+    };
     pub use crate::sim::{
-        Job, Outcome, Safety, Scenario, Trace, run, run_guarded, simulate, simulate_batch,
-        simulate_batch_map, simulate_interruptible, simulate_with,
+        EveryStep, Job, JobController, Loop, MAX_STEPS, Recorder, RunOptions, Safety, Sample,
+        Scenario, Trace, TraceSeries, Watch, run, simulate_batch,
     };
 }

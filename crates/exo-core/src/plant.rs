@@ -36,18 +36,52 @@ impl Disturbance {
     /// The paper's disturbance, eq. (53).
     pub const PAPER: Self = Self::PaperSin { amplitude: 5.0 };
 
+    /// The names of the disturbance kinds, as scenario files spell them.
+    pub const NAMES: [&'static str; 3] = ["none", "paper", "sin_time"];
+
+    /// The disturbance called `name` (one of [`Disturbance::NAMES`]), validated;
+    /// `frequency` is used by `sin_time` only, `amplitude` by all but `none`.
+    ///
     /// # Errors
-    /// [`Error::InvalidParam`] for a non-finite amplitude or a negative or non-finite
-    /// frequency.
+    /// [`Error::UnknownName`] for any other name, or the errors of [`Disturbance::validate`].
+    pub fn from_name(name: &str, amplitude: f64, frequency: f64) -> Result<Self, Error> {
+        let d = match name {
+            "none" => Self::None,
+            "paper" => Self::PaperSin { amplitude },
+            "sin_time" => Self::TimeSin {
+                amplitude,
+                frequency,
+            },
+            _ => return Err(check::unknown("disturbance", name, &Self::NAMES)),
+        };
+        // Parameters a kind does not use are still checked: a scenario file with a
+        // negative frequency is wrong whatever its kind.
+        check::non_negative("amplitude", amplitude)?;
+        check::non_negative("frequency", frequency)?;
+        d.validate()?;
+        Ok(d)
+    }
+
+    /// Its name in [`Disturbance::NAMES`].
+    pub fn name(&self) -> &'static str {
+        match self {
+            Self::None => "none",
+            Self::PaperSin { .. } => "paper",
+            Self::TimeSin { .. } => "sin_time",
+        }
+    }
+
+    /// # Errors
+    /// [`Error::InvalidParam`] for a negative or non-finite amplitude or frequency.
     pub fn validate(&self) -> Result<(), Error> {
         match *self {
             Self::None => Ok(()),
-            Self::PaperSin { amplitude } => check::finite("amplitude", amplitude).map(|_| ()),
+            Self::PaperSin { amplitude } => check::non_negative("amplitude", amplitude).map(|_| ()),
             Self::TimeSin {
                 amplitude,
                 frequency,
             } => {
-                check::finite("amplitude", amplitude)?;
+                check::non_negative("amplitude", amplitude)?;
                 check::non_negative("frequency", frequency).map(|_| ())
             }
         }
@@ -80,6 +114,50 @@ pub enum PlantKind {
     },
 }
 
+impl PlantKind {
+    /// The names of the built-in plant kinds, as scenario files spell them.
+    pub const NAMES: [&'static str; 2] = ["continuous", "discrete"];
+
+    /// The kind called `name` (one of [`PlantKind::NAMES`]); `substeps` is used by the
+    /// continuous plant only.
+    ///
+    /// # Errors
+    /// [`Error::UnknownName`] for any other name; [`Error::InvalidParam`] for `substeps`
+    /// outside `1..=MAX_SUBSTEPS`.
+    pub fn from_name(name: &str, substeps: u32) -> Result<Self, Error> {
+        let kind = match name {
+            "continuous" => Self::Continuous { substeps },
+            "discrete" => Self::Discrete,
+            _ => return Err(check::unknown("plant", name, &Self::NAMES)),
+        };
+        kind.validate()?;
+        Ok(kind)
+    }
+
+    /// Its name in [`PlantKind::NAMES`].
+    pub fn name(&self) -> &'static str {
+        match self {
+            Self::Continuous { .. } => "continuous",
+            Self::Discrete => "discrete",
+        }
+    }
+
+    /// # Errors
+    /// [`Error::InvalidParam`] for `substeps` outside `1..=MAX_SUBSTEPS`.
+    pub fn validate(&self) -> Result<(), Error> {
+        match *self {
+            Self::Continuous { substeps } if substeps == 0 || substeps > MAX_SUBSTEPS => {
+                Err(Error::InvalidParam {
+                    name: "substeps",
+                    value: f64::from(substeps),
+                    expected: "an integer in 1 ..= 100000 (MAX_SUBSTEPS)",
+                })
+            }
+            _ => Ok(()),
+        }
+    }
+}
+
 impl Default for PlantKind {
     /// The continuous plant with [`DEFAULT_SUBSTEPS`] RK4 steps per period.
     fn default() -> Self {
@@ -88,6 +166,11 @@ impl Default for PlantKind {
         }
     }
 }
+
+/// The largest RK4 substep count a plant accepts: one period then costs about 10 ms, so a
+/// run still answers Ctrl-C within a fraction of a second (the runner checks between
+/// steps), and a typo such as `2**63` is refused instead of hanging.
+pub const MAX_SUBSTEPS: u32 = 100_000;
 
 /// RK4 steps per sampling period of the default plant.
 ///
@@ -98,18 +181,21 @@ impl Default for PlantKind {
 /// Checked by `tests/model.rs::continuous_plant_accuracy` and `tests/test_plant.py`.
 pub const DEFAULT_SUBSTEPS: u32 = 2;
 
-/// A plant ready to run: the kind, the true leg and the sampling period.
+/// The built-in physics, ready to step: the kind, the true leg and the sampling period.
+///
+/// Stateless: [`PlantModel::step`] maps `x(k)` to `x(k+1)`. [`BuiltinPlant`] wraps it in
+/// the [`Plant`] interface the runner drives.
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub enum Plant {
+pub enum PlantModel {
     /// See [`PlantKind::Discrete`].
     Discrete(DiscreteModel),
     /// See [`PlantKind::Continuous`].
     Continuous(ContinuousPlant),
 }
 
-impl Plant {
+impl PlantModel {
     /// # Errors
-    /// Leg or `dt` validation errors; `substeps == 0`.
+    /// Leg or `dt` validation errors; `substeps` outside `1..=MAX_SUBSTEPS`.
     pub fn new(kind: PlantKind, leg: LegParams, dt: f64) -> Result<Self, Error> {
         Ok(match kind {
             PlantKind::Discrete => Self::Discrete(DiscreteModel::new(leg, dt)?),
@@ -163,6 +249,79 @@ impl Plant {
     }
 }
 
+/// What the runner drives: a leg (simulated, co-simulated or real) advanced one sampling
+/// period at a time under a torque held over the period.
+///
+/// The runner calls [`Plant::reset`] once with `x(0)`, then [`Plant::step`] with the torque
+/// applied at the joints during step `k` (control plus disturbance) for `k = 0, 1, …`; each
+/// call returns `x(k+1)`. A plant that cannot go on (a co-simulator that failed, a Python
+/// plant that raised) returns an error: the run stops there and keeps the steps before.
+/// The runner itself checks every returned state for finiteness and the joint range.
+pub trait Plant {
+    /// The sampling period T the plant advances per step, s.
+    fn dt(&self) -> f64;
+
+    /// Sets the state to `x0` at step 0.
+    ///
+    /// # Errors
+    /// A plant-specific failure (e.g. [`Error::PlantFailed`]).
+    fn reset(&mut self, x0: &State) -> Result<(), Error>;
+
+    /// Holds `tau` (N·m at the joints) over step `k` and returns `x(k+1)`.
+    ///
+    /// # Errors
+    /// A plant-specific failure (e.g. [`Error::PlantFailed`]).
+    fn step(&mut self, tau: &Vector2<f64>, k: usize) -> Result<State, Error>;
+}
+
+/// A [`PlantModel`] with its current state: the built-in plants as a [`Plant`].
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct BuiltinPlant {
+    model: PlantModel,
+    x: State,
+}
+
+impl BuiltinPlant {
+    /// The `kind` plant of `leg` at period `dt`, at rest at zero angles until reset.
+    ///
+    /// # Errors
+    /// As [`PlantModel::new`].
+    pub fn new(kind: PlantKind, leg: LegParams, dt: f64) -> Result<Self, Error> {
+        Ok(Self::from_model(PlantModel::new(kind, leg, dt)?))
+    }
+
+    /// Wraps a model.
+    pub fn from_model(model: PlantModel) -> Self {
+        Self {
+            model,
+            x: State::default(),
+        }
+    }
+
+    /// The physics it steps.
+    pub fn model(&self) -> &PlantModel {
+        &self.model
+    }
+}
+
+impl Plant for BuiltinPlant {
+    #[inline]
+    fn dt(&self) -> f64 {
+        self.model.dt()
+    }
+
+    fn reset(&mut self, x0: &State) -> Result<(), Error> {
+        self.x = *x0;
+        Ok(())
+    }
+
+    #[inline]
+    fn step(&mut self, tau: &Vector2<f64>, _k: usize) -> Result<State, Error> {
+        self.x = self.model.step(&self.x, tau);
+        Ok(self.x)
+    }
+}
+
 /// The continuous model of eq. (3), classical RK4 under zero-order-hold torque.
 ///
 /// `substeps` RK4 steps per period; [`DEFAULT_SUBSTEPS`] meets 1e-9 rad over the paper's
@@ -181,11 +340,11 @@ impl ContinuousPlant {
     pub fn new(leg: LegParams, dt: f64, substeps: u32) -> Result<Self, Error> {
         leg.validate()?;
         check::positive("dt", dt)?;
-        if substeps == 0 {
+        if substeps == 0 || substeps > MAX_SUBSTEPS {
             return Err(Error::InvalidParam {
                 name: "substeps",
-                value: 0.0,
-                expected: "an integer >= 1",
+                value: f64::from(substeps),
+                expected: "an integer in 1 ..= 100000 (MAX_SUBSTEPS)",
             });
         }
         Ok(Self {

@@ -1,29 +1,49 @@
-//! The closed-loop runner: controller and plant in one loop, entirely in Rust, writing
-//! into buffers the caller allocates once.
+//! The closed-loop runner: one loop drives every plant — built-in, co-simulated, or a
+//! caller's own — so the finite checks, the joint-range safe stop, actuator saturation,
+//! recording, partial results and interruption hold for all of them.
+//!
+//! - [`run`]: the loop itself, for any [`Controller`], [`Plant`] and [`Recorder`], with the
+//!   options of [`Loop`]. Allocation-free.
+//! - [`Job`]: one run's inputs, validated once when built, run many times with
+//!   [`Job::run`] (on its built-in plant or on a plant given in [`RunOptions`]).
+//! - [`simulate_batch`]: many jobs on every core (feature `parallel`).
+//!
+//! What a run records is the [`Recorder`]'s business: a full [`Trace`], or anything that
+//! reduces the samples as they come.
 
-use alloc::vec;
+use alloc::sync::Arc;
 use alloc::vec::Vec;
+use core::borrow::Borrow;
+use core::ops::ControlFlow;
+use core::sync::atomic::{AtomicBool, Ordering};
 
 use nalgebra::Vector2;
 
-use crate::control::{AnyController, Controller, ControllerConfig};
+use crate::control::{AnyController, ControlOutput, Controller, ControllerConfig};
 use crate::error::{Error, check};
 use crate::leg::{LegParams, State};
 use crate::limits::{ActuatorLimits, JointRange, Limited};
-use crate::plant::{Disturbance, Plant, PlantKind};
+use crate::plant::{BuiltinPlant, Disturbance, Plant, PlantKind};
 
-/// Everything a run needs except the reference samples.
+/// The most control steps one run may have: 10⁷ (2.8 h at 1 kHz). A [`Trace`] of that many
+/// steps takes 1.2 GB; the bound turns a unit slip (a duration in ms read as s, a period
+/// of 1e-9 s) into an error before anything is allocated.
+pub const MAX_STEPS: usize = 10_000_000;
+
+/// Everything a run needs except the reference samples and the safety limits.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Scenario {
     /// The controller's model of the leg.
     pub nominal: LegParams,
-    /// The leg the plant simulates (differs from `nominal` for parametric uncertainty).
+    /// The leg the built-in plant simulates (differs from `nominal` for parametric
+    /// uncertainty).
     pub true_leg: LegParams,
     /// Controller and its parameters.
     pub controller: ControllerConfig,
-    /// Plant kind.
-    pub plant: PlantKind,
-    /// Disturbance torque.
+    /// The built-in plant, or `None` when the plant is given to each run
+    /// ([`RunOptions::plant`]: a co-simulator, a Python plant, hardware).
+    pub plant: Option<PlantKind>,
+    /// Disturbance torque added to the control torque at the joints.
     pub disturbance: Disturbance,
     /// Initial state `x(0)`.
     pub x0: State,
@@ -57,16 +77,113 @@ impl Safety {
     }
 }
 
-/// Time series of a run, one sample per control step, time on the last axis.
+/// The number of steps of a run of `duration` seconds at period `dt`: `duration / dt`,
+/// which must be a whole number between 1 and [`MAX_STEPS`].
+///
+/// # Errors
+/// [`Error::InvalidParam`] for a non-positive or non-finite `dt` or `duration`, or a
+/// duration that is not a whole number of steps; [`Error::InvalidLength`] beyond
+/// [`MAX_STEPS`].
+pub fn steps_for(dt: f64, duration: f64) -> Result<usize, Error> {
+    check::positive("dt", dt)?;
+    check::positive("duration", duration)?;
+    let steps = duration / dt;
+    // Compared as floats first: `as usize` saturates, so 1e300 steps must not pass.
+    if !(steps < (MAX_STEPS as f64) + 0.5) {
+        return Err(Error::InvalidLength {
+            name: "duration / dt",
+            len: if steps.is_finite() && steps < usize::MAX as f64 {
+                steps as usize
+            } else {
+                usize::MAX
+            },
+            expected: "at most 10^7 steps (MAX_STEPS)",
+        });
+    }
+    let n = libm::round(steps);
+    if n < 1.0 || libm::fabs(n * dt - duration) > 1e-9 * duration {
+        return Err(Error::InvalidParam {
+            name: "duration",
+            value: duration,
+            expected: "a whole, positive number of steps of dt",
+        });
+    }
+    Ok(n as usize)
+}
+
+/// `x(0) = x_d(0) − e0`: the state that starts a run with tracking error `e0`
+/// (errors are `e = x_d − x`, eq. 15).
+pub fn initial_state(reference_start: &State, e0: &State) -> State {
+    State::new(reference_start.q - e0.q, reference_start.qd - e0.qd)
+}
+
+// --------------------------------------------------------------------------- recording
+
+/// One step of a run as the runner hands it to a [`Recorder`].
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Sample {
+    /// Step index k.
+    pub k: usize,
+    /// Time `k T`, s.
+    pub t: f64,
+    /// Measured state `x(k)`.
+    pub x: State,
+    /// Reference `x_d(k)`.
+    pub reference: State,
+    /// Torque `u(k)` the motors deliver (after any actuator limits), N·m.
+    pub tau: Vector2<f64>,
+    /// Sliding variable `s(k)`.
+    pub s: Vector2<f64>,
+    /// Disturbance `ξ(k)` added to `u(k)` at the joints, N·m.
+    pub disturbance: Vector2<f64>,
+}
+
+/// What a run keeps of its steps.
+pub trait Recorder {
+    /// Called once before step 0 with the number of steps the run will have; may
+    /// allocate (steps may not).
+    ///
+    /// # Errors
+    /// [`Error::OutOfMemory`] when the recorder cannot hold that many steps.
+    fn start(&mut self, steps: usize) -> Result<(), Error>;
+
+    /// Step `sample.k`, called once per step in order; must not allocate.
+    fn record(&mut self, sample: &Sample);
+}
+
+/// Records nothing (for timing runs and checks).
+impl Recorder for () {
+    fn start(&mut self, _steps: usize) -> Result<(), Error> {
+        Ok(())
+    }
+
+    #[inline]
+    fn record(&mut self, _sample: &Sample) {}
+}
+
+/// The two-channel series of a [`Trace`], in its storage order.
+const SERIES: usize = 7;
+
+/// Every sample of a run, time on the last axis.
 ///
 /// Two-channel series (`q`, `qd`, `q_ref`, `qd_ref`, `tau`, `s`, `disturbance`) are
-/// stored channel-major: joint `j` at step `k` is element `j * capacity + k`, so each
-/// is a contiguous `(2, capacity)` array. Only the first `len` steps are valid.
-#[derive(Debug, Clone, PartialEq)]
+/// stored channel-major with room for `capacity` steps; only the first [`Trace::len`] are
+/// valid, and the accessors return exactly those. The fields are private, so a trace is
+/// consistent by construction.
+#[derive(Debug, Clone, PartialEq, Default)]
 pub struct Trace {
     capacity: usize,
     len: usize,
-    /// Time `k T`, s.
+    t: Vec<f64>,
+    /// `[q, qd, q_ref, qd_ref, tau, s, disturbance]`, each `2 * capacity` long.
+    series: [Vec<f64>; SERIES],
+}
+
+/// A finished trace as dense arrays: `t` of length N and every two-channel series as a
+/// `(2, N)` channel-major array (joint `j`, step `k` at `j * N + k`).
+#[derive(Debug, Clone, PartialEq)]
+pub struct TraceSeries {
+    /// Time, s.
     pub t: Vec<f64>,
     /// Joint angles, rad.
     pub q: Vec<f64>,
@@ -80,26 +197,44 @@ pub struct Trace {
     pub tau: Vec<f64>,
     /// Sliding variable `s(k)`.
     pub s: Vec<f64>,
-    /// Disturbance torque applied during step k, N·m.
+    /// Disturbance torque, N·m.
     pub disturbance: Vec<f64>,
 }
 
 impl Trace {
-    /// Buffers for `steps` control steps, allocated here once.
-    pub fn new(steps: usize) -> Self {
-        let two = vec![0.0; 2 * steps];
-        Self {
-            capacity: steps,
-            len: 0,
-            t: vec![0.0; steps],
-            q: two.clone(),
-            qd: two.clone(),
-            q_ref: two.clone(),
-            qd_ref: two.clone(),
-            tau: two.clone(),
-            s: two.clone(),
-            disturbance: two,
+    /// A trace with room for `steps` steps, allocated here once.
+    ///
+    /// # Errors
+    /// [`Error::OutOfMemory`] if the buffers cannot be allocated.
+    pub fn new(steps: usize) -> Result<Self, Error> {
+        let mut tr = Self::default();
+        tr.reserve(steps)?;
+        Ok(tr)
+    }
+
+    /// Grows the buffers to hold at least `steps` steps (recorded steps are dropped).
+    fn reserve(&mut self, steps: usize) -> Result<(), Error> {
+        self.len = 0;
+        if steps <= self.capacity {
+            return Ok(());
         }
+        let oom = || Error::OutOfMemory {
+            what: "trace",
+            bytes: steps.saturating_mul(8 * (1 + 2 * SERIES)),
+        };
+        let two = steps.checked_mul(2).ok_or_else(oom)?;
+        let grow = |v: &mut Vec<f64>, n: usize| -> Result<(), Error> {
+            v.clear();
+            v.try_reserve_exact(n).map_err(|_| oom())?;
+            v.resize(n, 0.0);
+            Ok(())
+        };
+        grow(&mut self.t, steps)?;
+        for v in &mut self.series {
+            grow(v, two)?;
+        }
+        self.capacity = steps;
+        Ok(())
     }
 
     /// Steps the buffers hold.
@@ -107,17 +242,7 @@ impl Trace {
         self.capacity
     }
 
-    /// Joint `j`'s recorded samples of a two-channel series of this trace (`self.q`,
-    /// `self.tau`, …): `series[j * capacity .. j * capacity + len]`.
-    ///
-    /// # Panics
-    /// If `j > 1` or `series` is shorter than `2 * capacity`.
-    pub fn joint<'a>(&self, series: &'a [f64], j: usize) -> &'a [f64] {
-        assert!(j < 2, "a trace series has two joints");
-        &series[j * self.capacity..][..self.len]
-    }
-
-    /// Steps recorded (all of them unless the run diverged).
+    /// Steps recorded by the last run (all of them unless it stopped early).
     pub fn len(&self) -> usize {
         self.len
     }
@@ -127,144 +252,257 @@ impl Trace {
         self.len == 0
     }
 
-    /// True when every series still has the length `capacity` implies.
-    fn is_consistent(&self) -> bool {
-        let two = 2 * self.capacity;
-        self.t.len() == self.capacity
-            && [
-                &self.q,
-                &self.qd,
-                &self.q_ref,
-                &self.qd_ref,
-                &self.tau,
-                &self.s,
-                &self.disturbance,
-            ]
-            .iter()
-            .all(|v| v.len() == two)
+    /// Time `k T` of the recorded steps, s.
+    pub fn t(&self) -> &[f64] {
+        &self.t[..self.len]
     }
 
-    /// Keeps only the recorded steps, so that `capacity() == len()` and every series is a
-    /// dense `(2, len)` array.
-    pub fn shrink_to_len(&mut self) {
-        if self.len == self.capacity {
-            return;
+    fn joints(&self, i: usize) -> [&[f64]; 2] {
+        let (v, cap, n) = (&self.series[i], self.capacity, self.len);
+        [&v[..n], &v[cap..cap + n]]
+    }
+
+    /// Joint angles `[hip, knee]`, rad.
+    pub fn q(&self) -> [&[f64]; 2] {
+        self.joints(0)
+    }
+
+    /// Joint velocities, rad/s.
+    pub fn qd(&self) -> [&[f64]; 2] {
+        self.joints(1)
+    }
+
+    /// Reference angles, rad.
+    pub fn q_ref(&self) -> [&[f64]; 2] {
+        self.joints(2)
+    }
+
+    /// Reference velocities, rad/s.
+    pub fn qd_ref(&self) -> [&[f64]; 2] {
+        self.joints(3)
+    }
+
+    /// Torque the motors delivered, N·m.
+    pub fn tau(&self) -> [&[f64]; 2] {
+        self.joints(4)
+    }
+
+    /// Sliding variable.
+    pub fn s(&self) -> [&[f64]; 2] {
+        self.joints(5)
+    }
+
+    /// Disturbance torque, N·m.
+    pub fn disturbance(&self) -> [&[f64]; 2] {
+        self.joints(6)
+    }
+
+    /// Step `k` as it was recorded.
+    ///
+    /// # Panics
+    /// If `k >= self.len()`.
+    pub fn sample(&self, k: usize) -> Sample {
+        assert!(k < self.len, "step {k} of a trace of {} steps", self.len);
+        let at = |i: usize| Vector2::new(self.series[i][k], self.series[i][self.capacity + k]);
+        Sample {
+            k,
+            t: self.t[k],
+            x: State::new(at(0), at(1)),
+            reference: State::new(at(2), at(3)),
+            tau: at(4),
+            s: at(5),
+            disturbance: at(6),
         }
+    }
+
+    /// The recorded steps as dense arrays (no copy when the trace is full).
+    pub fn into_series(mut self) -> TraceSeries {
         let (n, cap) = (self.len, self.capacity);
-        for v in [
-            &mut self.q,
-            &mut self.qd,
-            &mut self.q_ref,
-            &mut self.qd_ref,
-            &mut self.tau,
-            &mut self.s,
-            &mut self.disturbance,
-        ] {
-            v.copy_within(cap..cap + n, n);
-            v.truncate(2 * n);
+        if n < cap {
+            for v in &mut self.series {
+                v.copy_within(cap..cap + n, n);
+                v.truncate(2 * n);
+            }
+            self.t.truncate(n);
         }
-        self.t.truncate(n);
-        self.capacity = n;
+        let [q, qd, q_ref, qd_ref, tau, s, disturbance] = self.series;
+        TraceSeries {
+            t: self.t,
+            q,
+            qd,
+            q_ref,
+            qd_ref,
+            tau,
+            s,
+            disturbance,
+        }
+    }
+}
+
+impl Recorder for Trace {
+    fn start(&mut self, steps: usize) -> Result<(), Error> {
+        self.reserve(steps)
     }
 
     #[inline]
-    fn put(v: &mut [f64], cap: usize, k: usize, x: &Vector2<f64>) {
-        v[k] = x[0];
-        v[cap + k] = x[1];
-    }
-
-    #[inline]
-    #[allow(clippy::too_many_arguments)]
-    fn record(
-        &mut self,
-        k: usize,
-        t: f64,
-        x: &State,
-        r: &State,
-        tau: &Vector2<f64>,
-        s: &Vector2<f64>,
-        d: &Vector2<f64>,
-    ) {
-        let cap = self.capacity;
-        self.t[k] = t;
-        Self::put(&mut self.q, cap, k, &x.q);
-        Self::put(&mut self.qd, cap, k, &x.qd);
-        Self::put(&mut self.q_ref, cap, k, &r.q);
-        Self::put(&mut self.qd_ref, cap, k, &r.qd);
-        Self::put(&mut self.tau, cap, k, tau);
-        Self::put(&mut self.s, cap, k, s);
-        Self::put(&mut self.disturbance, cap, k, d);
+    fn record(&mut self, x: &Sample) {
+        let (cap, k) = (self.capacity, x.k);
+        self.t[k] = x.t;
+        let pairs = [
+            &x.x.q,
+            &x.x.qd,
+            &x.reference.q,
+            &x.reference.qd,
+            &x.tau,
+            &x.s,
+            &x.disturbance,
+        ];
+        for (v, p) in self.series.iter_mut().zip(pairs) {
+            v[k] = p[0];
+            v[cap + k] = p[1];
+        }
         self.len = k + 1;
     }
 }
 
+// --------------------------------------------------------------------------- interruption
+
+/// Asked by the runner, at steps it chooses, whether a run may go on: how Ctrl-C, a
+/// deadline or a cancelled batch reach a run in progress.
+pub trait Watch {
+    /// Called before step `step` is computed (first at step 0). Returns
+    /// `Continue(next)`, the step at which to be asked again (`> step`), or `Break(())`
+    /// to stop the run with [`Error::Interrupted`].
+    fn check(&mut self, step: usize) -> ControlFlow<(), usize>;
+}
+
+/// Asks `keep_going(step)` before every step. Meant for cheap questions (an atomic flag,
+/// a signal check that holds the GIL already): one indirect call per step costs about a
+/// nanosecond against the hundreds a step takes.
+pub struct EveryStep<F>(pub F);
+
+impl<F: FnMut(usize) -> bool> Watch for EveryStep<F> {
+    #[inline]
+    fn check(&mut self, step: usize) -> ControlFlow<(), usize> {
+        if (self.0)(step) {
+            ControlFlow::Continue(step + 1)
+        } else {
+            ControlFlow::Break(())
+        }
+    }
+}
+
+/// Stops when a shared flag is set (e.g. by a thread that watches for Ctrl-C).
+impl Watch for &AtomicBool {
+    #[inline]
+    fn check(&mut self, step: usize) -> ControlFlow<(), usize> {
+        if self.load(Ordering::Relaxed) {
+            ControlFlow::Break(())
+        } else {
+            ControlFlow::Continue(step + 1)
+        }
+    }
+}
+
+/// Asks `keep_going()` about every [`Paced::PERIOD`] of wall time, whatever a step
+/// costs: the interval in steps doubles while checks come faster than a quarter of the
+/// period and halves while they come slower than the period. A paper run (0.3 µs per
+/// step) is asked about a dozen times; a run whose steps take 10 ms, every step or two.
+/// For questions that cost microseconds (re-acquiring Python's GIL to look for a signal).
+#[cfg(feature = "std")]
+pub struct Paced<F> {
+    keep_going: F,
+    interval: usize,
+    last: Option<std::time::Instant>,
+}
+
+#[cfg(feature = "std")]
+impl<F: FnMut() -> bool> Paced<F> {
+    /// The target time between two questions: a run stops within about twice that of
+    /// being asked to.
+    pub const PERIOD: std::time::Duration = std::time::Duration::from_millis(50);
+
+    /// Asks `keep_going` about every [`Paced::PERIOD`].
+    pub fn new(keep_going: F) -> Self {
+        Self {
+            keep_going,
+            interval: 1,
+            last: None,
+        }
+    }
+}
+
+#[cfg(feature = "std")]
+impl<F: FnMut() -> bool> Watch for Paced<F> {
+    fn check(&mut self, step: usize) -> ControlFlow<(), usize> {
+        let now = std::time::Instant::now();
+        if let Some(last) = self.last {
+            let since = now.duration_since(last);
+            if since < Self::PERIOD / 4 {
+                self.interval = self.interval.saturating_mul(2).min(1 << 24);
+            } else if since > Self::PERIOD {
+                self.interval = (self.interval / 2).max(1);
+            }
+        }
+        self.last = Some(now);
+        if (self.keep_going)() {
+            ControlFlow::Continue(step.saturating_add(self.interval))
+        } else {
+            ControlFlow::Break(())
+        }
+    }
+}
+
+// --------------------------------------------------------------------------- the loop
+
+/// The inputs of one closed loop besides its controller, plant and recorder.
+pub struct Loop<'a> {
+    /// Reference samples `x_d(0..=N)`: N steps, since step k also needs `x_d(k+1)`.
+    pub reference: &'a [State],
+    /// Initial state `x(0)`.
+    pub x0: State,
+    /// Disturbance `ξ(k)` added to the control torque at the joints.
+    pub disturbance: &'a Disturbance,
+    /// Sampling period T, s; the plant's must be the same.
+    pub dt: f64,
+    /// A range whose violation stops the run with [`Error::JointLimit`].
+    pub joint_range: Option<&'a JointRange>,
+    /// Asked whether to go on (Ctrl-C); `None` never stops the run.
+    pub watch: Option<&'a mut dyn Watch>,
+}
+
 /// Runs `reference.len() − 1` control steps of `controller` on `plant` from `x0`.
 ///
-/// Step k measures `x(k)`, computes `u(k)` from `x_d(k)` and `x_d(k+1)`, and advances the
-/// plant under `u(k) + ξ(k)`. Allocation-free: `out` must hold at least that many steps.
+/// Step k measures `x(k)`, computes `u(k)` from `x_d(k)` and `x_d(k+1)`, records the
+/// step and advances the plant under `u(k) + ξ(k)`. Allocation-free apart from
+/// `recorder.start` and `plant.reset`.
 ///
 /// # Errors
-/// [`Error::InvalidLength`] when `reference` has fewer than 2 samples or `out` is too
-/// small; [`Error::Diverged`] at the first step whose torque, sliding variable or next
-/// state is not finite — `out` then holds every step before it.
-pub fn run<C: Controller>(
+/// [`Error::InvalidLength`] for fewer than 2 reference samples; [`Error::InvalidParam`]
+/// when the plant's period is not `dt`; the recorder's and the plant's errors;
+/// [`Error::Diverged`] at the first step whose torque, sliding variable or next state is
+/// not finite; [`Error::JointLimit`] at the first state outside the joint range;
+/// [`Error::Interrupted`] when the watch says stop. The recorder then holds every step
+/// before the one that stopped the run.
+pub fn run<C, P, R>(
     controller: &mut C,
-    plant: &Plant,
-    reference: &[State],
-    disturbance: &Disturbance,
-    x0: State,
-    dt: f64,
-    out: &mut Trace,
-) -> Result<(), Error> {
-    run_guarded(controller, plant, reference, disturbance, x0, dt, None, out)
-}
-
-/// [`run`] with a joint-range safe stop: the run ends with [`Error::JointLimit`] at the
-/// first step whose state has a joint outside `range` (`out` keeps every step before).
-///
-/// # Errors
-/// As [`run`], plus [`Error::JointLimit`].
-#[allow(clippy::too_many_arguments)]
-pub fn run_guarded<C: Controller>(
-    controller: &mut C,
-    plant: &Plant,
-    reference: &[State],
-    disturbance: &Disturbance,
-    x0: State,
-    dt: f64,
-    range: Option<&JointRange>,
-    out: &mut Trace,
-) -> Result<(), Error> {
-    let mut always = |_: usize| true;
-    run_impl(
-        controller,
-        plant,
+    plant: &mut P,
+    recorder: &mut R,
+    spec: Loop<'_>,
+) -> Result<(), Error>
+where
+    C: Controller + ?Sized,
+    P: Plant + ?Sized,
+    R: Recorder + ?Sized,
+{
+    let Loop {
         reference,
-        disturbance,
         x0,
+        disturbance,
         dt,
-        range,
-        out,
-        &mut always,
-    )
-}
-
-/// Steps between two calls of a run's `keep_going` hook: about 10–50 ms of a paper run,
-/// so an interrupt is answered promptly and the hook costs nothing measurable.
-pub const INTERRUPT_CHECK_EVERY: usize = 1 << 15;
-
-#[allow(clippy::too_many_arguments)]
-fn run_impl<C: Controller>(
-    controller: &mut C,
-    plant: &Plant,
-    reference: &[State],
-    disturbance: &Disturbance,
-    x0: State,
-    dt: f64,
-    range: Option<&JointRange>,
-    out: &mut Trace,
-    keep_going: &mut dyn FnMut(usize) -> bool,
-) -> Result<(), Error> {
+        joint_range,
+        mut watch,
+    } = spec;
     let steps = reference.len().saturating_sub(1);
     if steps == 0 {
         return Err(Error::InvalidLength {
@@ -273,247 +511,245 @@ fn run_impl<C: Controller>(
             expected: "at least 2 samples (k = 0..=N)",
         });
     }
-    if out.capacity < steps {
-        return Err(Error::InvalidLength {
-            name: "trace",
-            len: out.capacity,
-            expected: "at least reference.len() - 1 steps",
-        });
-    }
-    // The series are public; one shortened by the caller must not panic in `record`.
-    if !out.is_consistent() {
-        return Err(Error::InvalidLength {
-            name: "trace series",
-            len: out.t.len(),
-            expected: "capacity (t) and 2 * capacity (two-channel series)",
-        });
-    }
-    if dt != plant.dt() {
+    if plant.dt() != dt {
         return Err(Error::InvalidParam {
             name: "dt",
             value: dt,
             expected: "the plant's sampling period",
         });
     }
-    out.len = 0;
-    let mut x = x0;
-    if !x.is_finite() {
-        return Err(Error::Diverged { step: 0, t: 0.0 });
-    }
-    let out_of_range = |x: &State, step: usize| {
-        range
-            .and_then(|r| r.violation(&x.q))
-            .map(|joint| Error::JointLimit {
+    recorder.start(steps)?;
+    let stop = |x: &State, step: usize| -> Result<(), Error> {
+        let t = step as f64 * dt;
+        if !x.is_finite() {
+            return Err(Error::Diverged { step, t });
+        }
+        match joint_range.and_then(|r| r.violation(&x.q)) {
+            Some(joint) => Err(Error::JointLimit {
                 step,
-                t: step as f64 * dt,
+                t,
                 joint,
                 q: x.q[joint],
-            })
+            }),
+            None => Ok(()),
+        }
     };
-    if let Some(e) = out_of_range(&x, 0) {
-        return Err(e);
-    }
+    stop(&x0, 0)?;
+    plant.reset(&x0)?;
+    let mut x = x0;
+    let mut next_check = 0;
     for k in 0..steps {
         let t = k as f64 * dt;
-        if k > 0 && k % INTERRUPT_CHECK_EVERY == 0 && !keep_going(k) {
-            return Err(Error::Interrupted { step: k, t });
+        if k == next_check {
+            next_check = match watch.as_mut().map(|w| w.check(k)) {
+                None => usize::MAX,
+                Some(ControlFlow::Continue(next)) => next.max(k + 1),
+                Some(ControlFlow::Break(())) => return Err(Error::Interrupted { step: k, t }),
+            };
         }
-        let c = controller.step(&x, &reference[k], &reference[k + 1]);
-        if !(c.tau.iter().all(|v| v.is_finite()) && c.s.iter().all(|v| v.is_finite())) {
+        let ControlOutput { tau, s } = controller.step(&x, &reference[k], &reference[k + 1]);
+        if !(tau.iter().all(|v| v.is_finite()) && s.iter().all(|v| v.is_finite())) {
             return Err(Error::Diverged { step: k, t });
         }
         let d = disturbance.at(k, dt);
-        out.record(k, t, &x, &reference[k], &c.tau, &c.s, &d);
-        x = plant.step(&x, &(c.tau + d));
-        if !x.is_finite() {
-            return Err(Error::Diverged {
-                step: k + 1,
-                t: (k + 1) as f64 * dt,
-            });
-        }
-        if let Some(e) = out_of_range(&x, k + 1) {
-            return Err(e);
-        }
+        recorder.record(&Sample {
+            k,
+            t,
+            x,
+            reference: reference[k],
+            tau,
+            s,
+            disturbance: d,
+        });
+        x = plant.step(&(tau + d), k)?;
+        stop(&x, k + 1)?;
     }
     Ok(())
 }
 
-/// Validates `scenario`, builds its controller and plant, and [`run`]s it.
-///
-/// # Errors
-/// Any validation error of the scenario's parts, a non-finite reference sample, or the
-/// errors of [`run`].
-pub fn simulate(scenario: &Scenario, reference: &[State], out: &mut Trace) -> Result<(), Error> {
-    simulate_with(scenario, &Safety::NONE, reference, out)
+// --------------------------------------------------------------------------- jobs
+
+/// A job's controller: bare (the paper reproduction), or behind actuator limits.
+#[derive(Debug, Clone)]
+pub enum JobController {
+    /// No actuator limits: the controller's torque reaches the plant unchanged.
+    Bare(AnyController),
+    /// Behind the job's actuator limits.
+    Limited(Limited<AnyController>),
 }
 
-/// [`simulate`] under safety limits: actuator saturation wraps the controller (so the
-/// recorded torque is what the motors deliver) and the joint range stops the run.
-///
-/// # Errors
-/// As [`simulate`], invalid limits, and [`Error::JointLimit`].
-pub fn simulate_with(
-    scenario: &Scenario,
-    safety: &Safety,
-    reference: &[State],
-    out: &mut Trace,
-) -> Result<(), Error> {
-    simulate_interruptible(scenario, safety, reference, out, &mut |_| true)
-}
-
-/// [`simulate_with`] that asks `keep_going(step)` every [`INTERRUPT_CHECK_EVERY`] steps
-/// and stops with [`Error::Interrupted`] (keeping the steps before) when it says no —
-/// e.g. to answer Ctrl-C during a long run from Python.
-///
-/// # Errors
-/// As [`simulate_with`], plus [`Error::Interrupted`].
-pub fn simulate_interruptible(
-    scenario: &Scenario,
-    safety: &Safety,
-    reference: &[State],
-    out: &mut Trace,
-    keep_going: &mut dyn FnMut(usize) -> bool,
-) -> Result<(), Error> {
-    let (controller, plant) = prepare(scenario, safety, reference)?;
-    let range = safety.joint_range.as_ref();
-    let (d, x0, dt) = (&scenario.disturbance, scenario.x0, scenario.dt);
-    if safety.actuator.is_none() {
-        // No wrapper at all: the paper reproduction runs the bare controller.
-        let mut c = controller;
-        run_impl(&mut c, &plant, reference, d, x0, dt, range, out, keep_going)
-    } else {
-        let mut c = Limited::new(controller, safety.actuator, dt)?;
-        run_impl(&mut c, &plant, reference, d, x0, dt, range, out, keep_going)
-    }
-}
-
-/// Validates a run's inputs and builds its controller and plant (shared by
-/// [`simulate_with`] and the timing runner).
-pub(crate) fn prepare(
-    scenario: &Scenario,
-    safety: &Safety,
-    reference: &[State],
-) -> Result<(AnyController, Plant), Error> {
-    safety.validate()?;
-    check::positive("dt", scenario.dt)?;
-    scenario.disturbance.validate()?;
-    for (name, v) in [("x0", scenario.x0)] {
-        for c in v.to_array() {
-            check::finite(name, c)?;
+impl Controller for JobController {
+    #[inline]
+    fn step(&mut self, x: &State, x_ref: &State, x_ref_next: &State) -> ControlOutput {
+        match self {
+            Self::Bare(c) => c.step(x, x_ref, x_ref_next),
+            Self::Limited(c) => c.step(x, x_ref, x_ref_next),
         }
     }
-    for r in reference {
-        for c in r.to_array() {
-            check::finite("reference", c)?;
+
+    fn reset(&mut self) {
+        match self {
+            Self::Bare(c) => c.reset(),
+            Self::Limited(c) => c.reset(),
         }
     }
-    let controller = scenario.controller.build(scenario.nominal, scenario.dt)?;
-    let plant = Plant::new(scenario.plant, scenario.true_leg, scenario.dt)?;
-    Ok((controller, plant))
 }
 
-/// One run of a batch: a scenario, its safety limits and its reference samples
-/// (`x_d(0..=N)`, as for [`simulate`]).
-#[derive(Debug, Clone, Copy)]
-pub struct Job<'a> {
-    /// What to run.
-    pub scenario: &'a Scenario,
-    /// Its limits ([`Safety::NONE`] for none).
-    pub safety: &'a Safety,
-    /// Its reference.
-    pub reference: &'a [State],
+/// How one run of a [`Job`] is driven.
+#[derive(Default)]
+pub struct RunOptions<'a> {
+    /// The plant to drive instead of the job's built-in one (required when the job's
+    /// scenario has none). It is reset to the job's `x0`.
+    pub plant: Option<&'a mut dyn Plant>,
+    /// Asked whether to go on; `None` never stops the run.
+    pub watch: Option<&'a mut dyn Watch>,
 }
 
-/// What one run of a batch produced.
-#[derive(Debug, Clone, PartialEq)]
-pub struct Outcome {
-    /// The recorded steps: all of them, or those before the step that stopped the run.
-    pub trace: Trace,
-    /// `Ok`, or the error that refused ([`Error::InvalidParam`], …) or stopped
-    /// ([`Error::Diverged`], [`Error::JointLimit`]) the run.
-    pub result: Result<(), Error>,
+/// One run's inputs, validated completely when built and then immutable: a scenario, its
+/// safety limits and its reference samples `x_d(0..=N)`, shared (not copied) between the
+/// jobs built from one [`Arc`].
+#[derive(Debug, Clone)]
+pub struct Job {
+    scenario: Scenario,
+    safety: Safety,
+    reference: Arc<[State]>,
 }
 
-impl Job<'_> {
-    /// Runs this job alone: [`simulate_with`] into a trace allocated here.
-    pub fn run(&self) -> Outcome {
-        self.run_interruptible(&mut |_| true)
+impl Job {
+    /// Checks every input and builds the job. Nothing is allocated for the run yet: the
+    /// controller's memory and the plant are built by each [`Job::run`].
+    ///
+    /// # Errors
+    /// [`Error::InvalidLength`] for a reference of fewer than 2 or more than
+    /// [`MAX_STEPS`]` + 1` samples; [`Error::InvalidParam`] for a non-finite reference
+    /// sample or initial state, a bad `dt`; the validation errors of the legs, the
+    /// controller's parameters, the plant kind, the disturbance and the limits.
+    pub fn new(scenario: Scenario, safety: Safety, reference: Arc<[State]>) -> Result<Self, Error> {
+        let samples = reference.len();
+        if samples < 2 || samples > MAX_STEPS + 1 {
+            return Err(Error::InvalidLength {
+                name: "reference",
+                len: samples,
+                expected: "2 ..= 10^7 + 1 samples (k = 0..=N, N <= MAX_STEPS)",
+            });
+        }
+        for r in reference.iter() {
+            for c in r.to_array() {
+                check::finite("reference", c)?;
+            }
+        }
+        for c in scenario.x0.to_array() {
+            check::finite("x0", c)?;
+        }
+        check::positive("dt", scenario.dt)?;
+        scenario.nominal.validate()?;
+        scenario.true_leg.validate()?;
+        scenario.controller.validate(scenario.dt)?;
+        if let Some(kind) = &scenario.plant {
+            kind.validate()?;
+        }
+        scenario.disturbance.validate()?;
+        safety.validate()?;
+        Ok(Self {
+            scenario,
+            safety,
+            reference,
+        })
     }
 
-    /// [`Job::run`] with the `keep_going` hook of [`simulate_interruptible`].
-    pub fn run_interruptible(&self, keep_going: &mut dyn FnMut(usize) -> bool) -> Outcome {
-        let mut trace = Trace::new(self.steps());
-        let result = simulate_interruptible(
-            self.scenario,
-            self.safety,
-            self.reference,
-            &mut trace,
-            keep_going,
-        );
-        Outcome { trace, result }
+    /// What it runs.
+    pub fn scenario(&self) -> &Scenario {
+        &self.scenario
     }
 
-    /// Control steps of this job: `reference.len() − 1`.
+    /// Its limits.
+    pub fn safety(&self) -> &Safety {
+        &self.safety
+    }
+
+    /// Its reference samples, `x_d(0..=N)`.
+    pub fn reference(&self) -> &Arc<[State]> {
+        &self.reference
+    }
+
+    /// Control steps: `reference.len() − 1`.
     pub fn steps(&self) -> usize {
-        self.reference.len().saturating_sub(1)
+        self.reference.len() - 1
     }
 
-    /// Runs this job into `scratch` (replaced by a larger trace if it is too small) and
-    /// returns `extract(&scratch, result)`.
-    pub fn run_into<T>(
+    /// A fresh controller for one run, behind the actuator limits if there are any.
+    ///
+    /// # Errors
+    /// The controller's construction errors (its memory is allocated here).
+    pub fn controller(&self) -> Result<JobController, Error> {
+        let sc = &self.scenario;
+        let c = sc.controller.build(sc.nominal, sc.dt)?;
+        Ok(if self.safety.actuator.is_none() {
+            JobController::Bare(c)
+        } else {
+            JobController::Limited(Limited::new(c, self.safety.actuator, sc.dt)?)
+        })
+    }
+
+    /// The job's built-in plant.
+    ///
+    /// # Errors
+    /// [`Error::InvalidParam`] (`plant`) when the scenario has none.
+    pub fn builtin_plant(&self) -> Result<BuiltinPlant, Error> {
+        let sc = &self.scenario;
+        match sc.plant {
+            Some(kind) => BuiltinPlant::new(kind, sc.true_leg, sc.dt),
+            None => Err(Error::InvalidParam {
+                name: "plant",
+                value: f64::NAN,
+                expected: "a plant object for a scenario without a built-in plant",
+            }),
+        }
+    }
+
+    /// Runs the job with a controller of its own: [`run`] with the job's inputs, on its
+    /// built-in plant unless `options.plant` gives another. Every run of a job computes
+    /// the same numbers, on any thread.
+    ///
+    /// # Errors
+    /// As [`run`], and [`Job::controller`], [`Job::builtin_plant`].
+    pub fn run<R: Recorder + ?Sized>(
         &self,
-        scratch: &mut Trace,
-        extract: impl FnOnce(&Trace, Result<(), Error>) -> T,
-    ) -> T {
-        if scratch.capacity() < self.steps() {
-            *scratch = Trace::new(self.steps());
+        recorder: &mut R,
+        options: RunOptions<'_>,
+    ) -> Result<(), Error> {
+        self.run_controller(&mut self.controller()?, recorder, options)
+    }
+
+    /// [`Job::run`] with a given controller (e.g. one wrapped to time its steps).
+    ///
+    /// # Errors
+    /// As [`Job::run`].
+    pub fn run_controller<C: Controller + ?Sized, R: Recorder + ?Sized>(
+        &self,
+        controller: &mut C,
+        recorder: &mut R,
+        options: RunOptions<'_>,
+    ) -> Result<(), Error> {
+        let sc = &self.scenario;
+        let spec = Loop {
+            reference: &self.reference,
+            x0: sc.x0,
+            disturbance: &sc.disturbance,
+            dt: sc.dt,
+            joint_range: self.safety.joint_range.as_ref(),
+            // Re-borrowed: the trait object's lifetime shortens to this call's.
+            watch: options.watch.map(|w| w as &mut dyn Watch),
+        };
+        match options.plant {
+            Some(plant) => run(controller, plant, recorder, spec),
+            // Monomorphised on the built-in plant: its step inlines into the loop.
+            None => run(controller, &mut self.builtin_plant()?, recorder, spec),
         }
-        // A run refused before its first step records nothing; the previous run's steps
-        // must not show through.
-        scratch.len = 0;
-        let result = simulate_with(self.scenario, self.safety, self.reference, scratch);
-        extract(scratch, result)
     }
 }
 
-/// [`simulate_batch`] for callers that keep only part of each trace: every job runs into
-/// a scratch trace reused by its thread, and `extract(&trace, result)` turns it into the
-/// `T` returned for that job, in input order. A trace of a few hundred kilobytes per run
-/// is then written into memory the thread already has instead of freshly mapped pages
-/// (on the benchmark machine the page faults of fresh traces are a visible share of a
-/// paper run). The runs are computed exactly as by [`simulate_batch`].
-pub fn simulate_batch_map<T, F>(jobs: &[Job<'_>], extract: F) -> Vec<T>
-where
-    T: Send,
-    F: Fn(&Trace, Result<(), Error>) -> T + Sync,
-{
-    #[cfg(feature = "parallel")]
-    {
-        use rayon::prelude::*;
-        use std::cell::RefCell;
-        std::thread_local! {
-            static SCRATCH: RefCell<Trace> = RefCell::new(Trace::new(0));
-        }
-        jobs.par_iter()
-            .with_max_len(1)
-            .map(|job| {
-                SCRATCH.with(|s| match s.try_borrow_mut() {
-                    Ok(mut scratch) => job.run_into(&mut scratch, &extract),
-                    // Re-entered on this thread (an `extract` that runs rayon work can make
-                    // the thread pick up another job): that job gets its own trace.
-                    Err(_) => job.run_into(&mut Trace::new(job.steps()), &extract),
-                })
-            })
-            .collect()
-    }
-    #[cfg(not(feature = "parallel"))]
-    {
-        let mut scratch = Trace::new(0);
-        jobs.iter()
-            .map(|job| job.run_into(&mut scratch, &extract))
-            .collect()
-    }
-}
+// --------------------------------------------------------------------------- batches
 
 /// How many threads [`simulate_batch`] runs on here: rayon's current pool (a thread per
 /// core unless `RAYON_NUM_THREADS` says otherwise) with `parallel`, else 1.
@@ -528,25 +764,65 @@ pub fn batch_threads() -> usize {
     }
 }
 
-/// Runs every job and returns the outcomes in input order. One failing job does not
-/// affect the others: its error is in its own [`Outcome`].
+/// Runs every job on its built-in plant and returns `finish(job, recorder, result)` for
+/// each, in input order.
 ///
-/// With the `parallel` feature the jobs run on the current rayon thread pool (the global
-/// one, a thread per core, unless called inside `ThreadPool::install`); without it, one
-/// after another. Every job is computed by the same sequential code ([`Job::run`]) on one
-/// thread, so each outcome is bit-identical to running that job alone, whatever the
+/// Recorders come from `new_recorder` and are reused from run to run (a thread writes
+/// each run into memory it already has instead of freshly mapped pages); `finish` reads
+/// what it needs before the recorder's next run. One failing job does not affect the
+/// others. When `stop` is set, runs in progress end with [`Error::Interrupted`] and
+/// runs not started get it at step 0.
+///
+/// With the `parallel` feature the jobs run on the current rayon thread pool; without
+/// it, one after another. Each job is computed by the same sequential code on one
+/// thread, so each result is bit-identical to [`Job::run`] of that job alone, whatever the
 /// number of threads or the order in which they pick jobs up.
-pub fn simulate_batch(jobs: &[Job<'_>]) -> Vec<Outcome> {
+pub fn simulate_batch<J, R, T>(
+    jobs: &[J],
+    new_recorder: impl Fn() -> R + Sync,
+    finish: impl Fn(&Job, &mut R, Result<(), Error>) -> T + Sync,
+    stop: &AtomicBool,
+) -> Vec<T>
+where
+    J: Borrow<Job> + Sync,
+    R: Recorder + Send,
+    T: Send,
+{
+    let one = |job: &Job, rec: &mut R| {
+        let mut watch = stop;
+        let result = job.run(
+            rec,
+            RunOptions {
+                plant: None,
+                watch: Some(&mut watch),
+            },
+        );
+        finish(job, rec, result)
+    };
     #[cfg(feature = "parallel")]
     {
         use rayon::prelude::*;
-        // One job per task: jobs take a millisecond or more, so splitting finer than
-        // that costs nothing measurable and balances uneven run lengths.
-        jobs.par_iter().with_max_len(1).map(Job::run).collect()
+        use std::sync::Mutex;
+        let pool: Mutex<Vec<R>> = Mutex::new(Vec::new());
+        // One job per task: jobs take a millisecond or more, so splitting finer costs
+        // nothing measurable and balances uneven run lengths.
+        jobs.par_iter()
+            .with_max_len(1)
+            .map(|job| {
+                let spare = pool.lock().map(|mut p| p.pop()).unwrap_or(None);
+                let mut rec = spare.unwrap_or_else(&new_recorder);
+                let out = one(job.borrow(), &mut rec);
+                if let Ok(mut p) = pool.lock() {
+                    p.push(rec);
+                }
+                out
+            })
+            .collect()
     }
     #[cfg(not(feature = "parallel"))]
     {
-        jobs.iter().map(Job::run).collect()
+        let mut rec = new_recorder();
+        jobs.iter().map(|job| one(job.borrow(), &mut rec)).collect()
     }
 }
 
@@ -555,16 +831,58 @@ mod tests {
     use super::*;
 
     #[test]
-    fn shrink_keeps_recorded_steps_dense() {
-        let mut tr = Trace::new(5);
+    fn into_series_keeps_recorded_steps_dense() {
+        let mut tr = Trace::new(5).unwrap();
+        tr.start(5).unwrap();
         for k in 0..3 {
             let v = Vector2::new(k as f64, 10.0 + k as f64);
             let st = State::new(v, v);
-            tr.record(k, k as f64, &st, &st, &v, &v, &v);
+            tr.record(&Sample {
+                k,
+                t: k as f64,
+                x: st,
+                reference: st,
+                tau: v,
+                s: v,
+                disturbance: v,
+            });
         }
-        tr.shrink_to_len();
-        assert_eq!(tr.capacity(), 3);
-        assert_eq!(tr.q, vec![0.0, 1.0, 2.0, 10.0, 11.0, 12.0]);
-        assert_eq!(tr.t, vec![0.0, 1.0, 2.0]);
+        assert_eq!(tr.q(), [&[0.0, 1.0, 2.0][..], &[10.0, 11.0, 12.0][..]]);
+        assert_eq!(tr.sample(1).tau, Vector2::new(1.0, 11.0));
+        let s = tr.into_series();
+        assert_eq!(s.q, vec![0.0, 1.0, 2.0, 10.0, 11.0, 12.0]);
+        assert_eq!(s.t, vec![0.0, 1.0, 2.0]);
+    }
+
+    #[test]
+    fn steps_for_checks_the_grid_and_the_bound() {
+        assert_eq!(steps_for(1e-3, 3.0), Ok(3000));
+        assert!(steps_for(1e-3, 3.0005).is_err());
+        assert!(steps_for(1e-9, 1e6).is_err());
+        assert!(steps_for(1e-310, 1.0).is_err());
+        assert!(steps_for(0.0, 1.0).is_err());
+        assert_eq!(steps_for(1e-3, 1e4), Ok(MAX_STEPS));
+        assert!(steps_for(1e-3, 1e4 + 1e-3).is_err());
+    }
+
+    #[cfg(feature = "std")]
+    #[test]
+    fn paced_watch_widens_its_interval_for_cheap_steps() {
+        let mut asked = 0;
+        let mut w = Paced::new(|| {
+            asked += 1;
+            true
+        });
+        let mut next = 0;
+        for k in 0..100_000 {
+            if k == next {
+                match w.check(k) {
+                    ControlFlow::Continue(n) => next = n,
+                    ControlFlow::Break(()) => unreachable!(),
+                }
+            }
+        }
+        drop(w);
+        assert!(asked < 40, "asked {asked} times for 10^5 cheap steps");
     }
 }

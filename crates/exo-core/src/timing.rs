@@ -1,8 +1,8 @@
 //! Per-step latency of a controller inside a real closed loop (needs `std` for the clock).
 //!
 //! [`Timed`] wraps a controller and records the wall time of every `step`; the plant and
-//! the recording of the trace are not timed. [`step_latencies`] runs a scenario exactly as
-//! [`simulate_with`](crate::sim::simulate_with) does, with the controller so wrapped. The
+//! the recording of the trace are not timed. [`step_latencies`] runs a job exactly as
+//! [`Job::run`] does, with the controller so wrapped. The
 //! clock is `std::time::Instant` (the vDSO `clock_gettime` on Linux, about 20 ns per
 //! reading pair on the benchmark machine); [`timer_overhead_ns`] measures that cost so
 //! that callers can subtract it. `exoctl bench` reports these numbers.
@@ -12,8 +12,7 @@ use std::time::Instant;
 use crate::control::{ControlOutput, Controller};
 use crate::error::Error;
 use crate::leg::State;
-use crate::limits::Limited;
-use crate::sim::{Safety, Scenario, Trace, prepare, run_guarded};
+use crate::sim::{Job, RunOptions};
 
 /// A controller whose every `step` is timed into `laps` (ns, timer overhead included).
 /// Steps beyond `laps.len()` run untimed.
@@ -70,32 +69,16 @@ pub fn timer_overhead_ns() -> u64 {
     laps[laps.len() / 2]
 }
 
-/// Runs `scenario` as [`simulate_with`](crate::sim::simulate_with) does and writes the wall
-/// time of each controller step into `laps` (ns, timer overhead included). Returns the
-/// number of steps timed: `min(laps.len(), reference.len() − 1)`, fewer if the run stops.
+/// Runs `job` on its built-in plant as [`Job::run`] does and writes the wall time of each
+/// controller step into `laps` (ns, timer overhead included). Returns the number of
+/// steps timed: `min(laps.len(), job.steps())`, fewer if the run stops.
 ///
 /// # Errors
-/// As [`simulate_with`](crate::sim::simulate_with).
-pub fn step_latencies(
-    scenario: &Scenario,
-    safety: &Safety,
-    reference: &[State],
-    laps: &mut [u64],
-) -> Result<usize, Error> {
-    let (controller, plant) = prepare(scenario, safety, reference)?;
-    let mut out = Trace::new(reference.len().saturating_sub(1));
-    let range = safety.joint_range.as_ref();
-    let (d, x0, dt) = (&scenario.disturbance, scenario.x0, scenario.dt);
-    if safety.actuator.is_none() {
-        let mut c = Timed::new(controller, laps);
-        run_guarded(&mut c, &plant, reference, d, x0, dt, range, &mut out)?;
-        Ok(c.recorded())
-    } else {
-        let limited = Limited::new(controller, safety.actuator, dt)?;
-        let mut c = Timed::new(limited, laps);
-        run_guarded(&mut c, &plant, reference, d, x0, dt, range, &mut out)?;
-        Ok(c.recorded())
-    }
+/// As [`Job::run`].
+pub fn step_latencies(job: &Job, laps: &mut [u64]) -> Result<usize, Error> {
+    let mut c = Timed::new(job.controller()?, laps);
+    job.run_controller(&mut c, &mut (), RunOptions::default())?;
+    Ok(c.recorded())
 }
 
 #[cfg(test)]
@@ -113,20 +96,18 @@ mod tests {
             nominal: leg,
             true_leg: leg,
             controller: ControllerConfig::Afoftsmc(AfoftsmcParams::default()),
-            plant: PlantKind::default(),
+            plant: Some(PlantKind::default()),
             disturbance: Disturbance::PAPER,
             x0: reference[0],
             dt: PAPER_DT,
         };
+        let job = Job::new(scenario, Safety::NONE, reference.into()).unwrap();
         let mut laps = vec![0u64; 150];
-        let n = step_latencies(&scenario, &Safety::NONE, &reference, &mut laps).unwrap();
+        let n = step_latencies(&job, &mut laps).unwrap();
         assert_eq!(n, 150);
         assert!(laps.iter().all(|&l| l > 0 && l < 1_000_000_000));
         let mut more = vec![0u64; 500];
-        assert_eq!(
-            step_latencies(&scenario, &Safety::NONE, &reference, &mut more).unwrap(),
-            200
-        );
+        assert_eq!(step_latencies(&job, &mut more).unwrap(), 200);
         assert!(timer_overhead_ns() < 100_000);
     }
 }

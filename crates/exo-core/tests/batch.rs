@@ -1,12 +1,14 @@
 //! `simulate_batch`: outcomes in input order, bit-identical to single runs whatever the
-//! number of threads, one failing job isolated in its own outcome.
+//! number of threads, one failing job isolated in its own slot, a stop flag honoured.
 
 mod common;
+
+use std::sync::atomic::AtomicBool;
 
 use exo_core::prelude::*;
 
 /// A mixed batch: every controller, both plants, model mismatch, a few gains, the SOE
-/// kernel, safety limits, and two runs that fail (one diverges, one is refused).
+/// kernel, safety limits, and a run that diverges.
 fn jobs_data() -> (Vec<Scenario>, Vec<Safety>) {
     let leg = LegParams::paper_subject();
     let heavy = LegParams {
@@ -43,7 +45,7 @@ fn jobs_data() -> (Vec<Scenario>, Vec<Safety>) {
         for plant in [PlantKind::default(), PlantKind::Discrete] {
             scenarios.push(Scenario {
                 controller: controller.clone(),
-                plant,
+                plant: Some(plant),
                 true_leg: if i % 2 == 0 { leg } else { heavy },
                 ..base.clone()
             });
@@ -62,45 +64,36 @@ fn jobs_data() -> (Vec<Scenario>, Vec<Safety>) {
     broken.disturbance = Disturbance::PaperSin { amplitude: 1e308 };
     scenarios.insert(3, broken);
     safeties.insert(3, Safety::NONE);
-    // A refused configuration: a reaching rate outside (0, 1/dt).
-    let refused = Scenario {
-        controller: ControllerConfig::Csmc(CsmcParams {
-            q_c: [-1.0, 0.6],
-            ..Default::default()
-        }),
-        ..base
-    };
-    scenarios.insert(7, refused);
-    safeties.insert(7, Safety::NONE);
     (scenarios, safeties)
 }
 
-fn jobs<'a>(sc: &'a [Scenario], sf: &'a [Safety], reference: &'a [State]) -> Vec<Job<'a>> {
+fn jobs(sc: &[Scenario], sf: &[Safety], reference: &[State]) -> Vec<Job> {
     sc.iter()
         .zip(sf)
-        .map(|(scenario, safety)| Job {
-            scenario,
-            safety,
-            reference,
-        })
+        .map(|(scenario, safety)| common::job(scenario.clone(), *safety, reference))
         .collect()
 }
 
+/// A batch of full traces.
+fn batch(jobs: &[Job]) -> Vec<(Trace, Result<(), Error>)> {
+    let flag = AtomicBool::new(false);
+    simulate_batch(
+        jobs,
+        Trace::default,
+        |_, tr, result| (tr.clone(), result),
+        &flag,
+    )
+}
+
 /// Every series of every trace, to the bit.
-fn assert_identical(a: &Outcome, b: &Outcome, i: usize) {
-    assert_eq!(a.result, b.result, "job {i}");
-    assert_eq!(a.trace.len(), b.trace.len(), "job {i}");
-    for (x, y) in [
-        (&a.trace.t, &b.trace.t),
-        (&a.trace.q, &b.trace.q),
-        (&a.trace.qd, &b.trace.qd),
-        (&a.trace.tau, &b.trace.tau),
-        (&a.trace.s, &b.trace.s),
-        (&a.trace.disturbance, &b.trace.disturbance),
-    ] {
-        let bits = |v: &Vec<f64>| v.iter().map(|f| f.to_bits()).collect::<Vec<_>>();
-        assert_eq!(bits(x), bits(y), "job {i}");
-    }
+fn assert_identical(a: &(Trace, Result<(), Error>), b: &(Trace, Result<(), Error>), i: usize) {
+    assert_eq!(a.1, b.1, "job {i}");
+    assert_eq!(a.0.len(), b.0.len(), "job {i}");
+    assert_eq!(
+        common::trace_bits(&a.0),
+        common::trace_bits(&b.0),
+        "job {i}"
+    );
 }
 
 #[test]
@@ -108,28 +101,22 @@ fn batch_equals_single_runs_in_input_order() {
     let reference = common::gait_reference(1500, PAPER_DT);
     let (sc, sf) = jobs_data();
     let jobs = jobs(&sc, &sf, &reference);
-    let batch = simulate_batch(&jobs);
-    assert_eq!(batch.len(), jobs.len());
-    for (i, (job, got)) in jobs.iter().zip(&batch).enumerate() {
-        let mut trace = Trace::new(1500);
-        let result = simulate_with(job.scenario, job.safety, &reference, &mut trace);
-        assert_identical(got, &Outcome { trace, result }, i);
+    let got = batch(&jobs);
+    assert_eq!(got.len(), jobs.len());
+    for (i, (job, got)) in jobs.iter().zip(&got).enumerate() {
+        assert_identical(got, &common::run_job(job), i);
     }
-    // The failures stay in their own slots; every other run finished.
-    assert!(matches!(batch[3].result, Err(Error::Diverged { .. })));
-    assert!(batch[3].trace.len() < 10);
-    assert!(matches!(
-        batch[7].result,
-        Err(Error::InvalidParam { name: "q_c", .. })
-    ));
-    let finished = batch.iter().filter(|o| o.result.is_ok()).count();
-    assert_eq!(finished, batch.len() - 2);
-    assert!(simulate_batch(&[]).is_empty());
+    // The failure stays in its own slot; every other run finished.
+    assert!(matches!(got[3].1, Err(Error::Diverged { .. })));
+    assert!(got[3].0.len() < 10);
+    let finished = got.iter().filter(|o| o.1.is_ok()).count();
+    assert_eq!(finished, got.len() - 1);
+    assert!(batch(&[]).is_empty());
 }
 
 #[cfg(feature = "parallel")]
 #[test]
-fn batch_is_bit_identical_on_one_and_two_threads() {
+fn batch_is_bit_identical_on_one_two_and_four_threads() {
     let reference = common::gait_reference(1500, PAPER_DT);
     let (sc, sf) = jobs_data();
     let jobs = jobs(&sc, &sf, &reference);
@@ -138,7 +125,7 @@ fn batch_is_bit_identical_on_one_and_two_threads() {
             .num_threads(threads)
             .build()
             .unwrap()
-            .install(|| simulate_batch(&jobs))
+            .install(|| batch(&jobs))
     };
     let (one, two, four) = (on(1), on(2), on(4));
     for i in 0..jobs.len() {
@@ -148,38 +135,36 @@ fn batch_is_bit_identical_on_one_and_two_threads() {
 }
 
 #[test]
-fn batch_map_reuses_scratch_and_equals_full_traces() {
-    // Jobs of different lengths, so that the per-thread scratch trace is both reused and
-    // replaced by a larger one.
+fn reused_recorders_equal_fresh_traces() {
+    // Jobs of different lengths, so that a reused trace is both reused and grown.
     let short = common::gait_reference(300, PAPER_DT);
     let long = common::gait_reference(1200, PAPER_DT);
     let (sc, sf) = jobs_data();
-    let mut jobs = Vec::new();
-    for (i, (scenario, safety)) in sc.iter().zip(&sf).enumerate() {
-        let reference: &[State] = if i % 3 == 0 { &long } else { &short };
-        jobs.push(Job {
-            scenario,
-            safety,
-            reference,
-        });
+    let jobs: Vec<Job> = sc
+        .iter()
+        .zip(&sf)
+        .enumerate()
+        .map(|(i, (scenario, safety))| {
+            let reference: &[State] = if i % 3 == 0 { &long } else { &short };
+            common::job(scenario.clone(), *safety, reference)
+        })
+        .collect();
+    let kept = batch(&jobs);
+    for (i, (job, got)) in jobs.iter().zip(&kept).enumerate() {
+        assert_identical(got, &common::run_job(job), i);
     }
-    let full = simulate_batch(&jobs);
-    let kept = simulate_batch_map(&jobs, |tr, result| {
-        let q: Vec<u64> = [tr.joint(&tr.q, 0), tr.joint(&tr.q, 1)]
-            .concat()
-            .iter()
-            .map(|v| v.to_bits())
-            .collect();
-        (tr.len(), q, result)
-    });
-    for (i, (f, (len, q, result))) in full.iter().zip(kept).enumerate() {
-        assert_eq!(f.result, result, "job {i}");
-        assert_eq!(f.trace.len(), len, "job {i}");
-        let want: Vec<u64> = [f.trace.joint(&f.trace.q, 0), f.trace.joint(&f.trace.q, 1)]
-            .concat()
-            .iter()
-            .map(|v| v.to_bits())
-            .collect();
-        assert_eq!(q, want, "job {i}");
-    }
+}
+
+#[test]
+fn a_set_stop_flag_interrupts_every_run() {
+    let reference = common::gait_reference(300, PAPER_DT);
+    let (sc, sf) = jobs_data();
+    let jobs = jobs(&sc, &sf, &reference);
+    let flag = AtomicBool::new(true);
+    let got = simulate_batch(&jobs, || (), |_, _, r| r, &flag);
+    assert!(
+        got.iter()
+            .all(|r| matches!(r, Err(Error::Interrupted { step: 0, .. }))),
+        "{got:?}"
+    );
 }

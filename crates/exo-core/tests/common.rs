@@ -58,9 +58,39 @@ pub fn scenario(controller: ControllerConfig, disturbance: Disturbance, x0: Stat
         nominal: leg,
         true_leg: leg,
         controller,
-        plant: PlantKind::default(),
+        plant: Some(PlantKind::default()),
         disturbance,
         x0,
         dt: PAPER_DT,
     }
+}
+
+/// A validated job.
+pub fn job(scenario: Scenario, safety: Safety, reference: &[State]) -> Job {
+    Job::new(scenario, safety, reference.into()).expect("a valid job")
+}
+
+/// Runs `job` on its built-in plant into a fresh trace.
+pub fn run_job(job: &Job) -> (Trace, Result<(), Error>) {
+    let mut trace = Trace::default();
+    let result = job.run(&mut trace, RunOptions::default());
+    (trace, result)
+}
+
+/// Every series of a trace, to the bit.
+pub fn trace_bits(tr: &Trace) -> Vec<u64> {
+    let mut v: Vec<f64> = tr.t().to_vec();
+    for series in [
+        tr.q(),
+        tr.qd(),
+        tr.q_ref(),
+        tr.qd_ref(),
+        tr.tau(),
+        tr.s(),
+        tr.disturbance(),
+    ] {
+        v.extend_from_slice(series[0]);
+        v.extend_from_slice(series[1]);
+    }
+    v.iter().map(|x| x.to_bits()).collect()
 }

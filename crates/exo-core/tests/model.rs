@@ -137,18 +137,16 @@ fn continuous_plant_accuracy() {
     for controller in common::paper_controllers() {
         let name = controller.name();
         let sc = common::scenario(controller, Disturbance::PAPER, x0);
-        let mut trace = Trace::new(3000);
-        simulate(&sc, &reference, &mut trace).unwrap();
-        let n = trace.capacity();
+        let (trace, result) = common::run_job(&common::job(sc, Safety::NONE, &reference));
+        result.unwrap();
+        let n = trace.len();
         let torques: Vec<Vector2<f64>> = (0..n)
             .map(|k| {
-                Vector2::new(
-                    trace.tau[k] + trace.disturbance[k],
-                    trace.tau[n + k] + trace.disturbance[n + k],
-                )
+                let s = trace.sample(k);
+                s.tau + s.disturbance
             })
             .collect();
-        let replay = |plant: Plant| {
+        let replay = |plant: PlantModel| {
             let mut x = x0;
             let mut path = Vec::with_capacity(n);
             for u in &torques {
@@ -157,9 +155,9 @@ fn continuous_plant_accuracy() {
             }
             path
         };
-        let fine = |substeps| Plant::new(PlantKind::Continuous { substeps }, p, dt).unwrap();
+        let fine = |substeps| PlantModel::new(PlantKind::Continuous { substeps }, p, dt).unwrap();
         let (default, converged, finer) = (
-            replay(Plant::new(PlantKind::default(), p, dt).unwrap()),
+            replay(PlantModel::new(PlantKind::default(), p, dt).unwrap()),
             replay(fine(64)),
             replay(fine(128)),
         );

@@ -59,7 +59,7 @@ fn assert_steps_do_not_allocate(cfg: ControllerConfig, plants: &[PlantKind]) {
     let dt = PAPER_DT;
     let reference = common::gait_reference(1000, dt);
     for &kind in plants {
-        let plant = Plant::new(kind, leg, dt).unwrap();
+        let plant = PlantModel::new(kind, leg, dt).unwrap();
         let mut ctrl = cfg.build(leg, dt).unwrap();
         let mut x = reference[0];
         let before = allocations();
@@ -155,22 +155,27 @@ fn timed_steps_do_not_allocate() {
 fn runner_does_not_allocate_into_preallocated_trace() {
     let leg = LegParams::paper_subject();
     let reference = common::gait_reference(3000, PAPER_DT);
-    let mut trace = Trace::new(3000);
-    let plant = Plant::new(PlantKind::default(), leg, PAPER_DT).unwrap();
+    let mut trace = Trace::new(3000).unwrap();
+    let mut plant = BuiltinPlant::new(PlantKind::default(), leg, PAPER_DT).unwrap();
     let mut ctrl = ControllerConfig::Afoftsmc(AfoftsmcParams::default())
         .build(leg, PAPER_DT)
         .unwrap();
     let mut x0 = reference[0];
     x0.q += Vector2::new(0.0, -0.0529);
     let before = allocations();
+    let flag = std::sync::atomic::AtomicBool::new(false);
     run(
         &mut ctrl,
-        &plant,
-        &reference,
-        &Disturbance::PAPER,
-        x0,
-        PAPER_DT,
+        &mut plant,
         &mut trace,
+        Loop {
+            reference: &reference,
+            x0,
+            disturbance: &Disturbance::PAPER,
+            dt: PAPER_DT,
+            joint_range: Some(&JointRange::EXOSKELETON),
+            watch: Some(&mut &flag),
+        },
     )
     .unwrap();
     assert_eq!(allocations() - before, 0);

@@ -15,19 +15,35 @@ fn scenario() -> Scenario {
     )
 }
 
+fn simulate_with(
+    sc: &Scenario,
+    safety: &Safety,
+    reference: &[State],
+    tr: &mut Trace,
+) -> Result<(), Error> {
+    Job::new(sc.clone(), *safety, reference.into())?.run(tr, RunOptions::default())
+}
+
 #[test]
-fn no_limits_equals_plain_simulate() {
+fn infinite_limits_equal_no_limits() {
     let reference = common::gait_reference(500, PAPER_DT);
-    let (mut a, mut b) = (Trace::new(500), Trace::new(500));
-    simulate(&scenario(), &reference, &mut a).unwrap();
-    simulate_with(&scenario(), &Safety::NONE, &reference, &mut b).unwrap();
-    assert_eq!(a, b);
+    let (mut a, mut b) = (Trace::default(), Trace::default());
+    simulate_with(&scenario(), &Safety::NONE, &reference, &mut a).unwrap();
+    let off = Safety {
+        actuator: ActuatorLimits {
+            max_torque: [f64::INFINITY, 1e300],
+            max_rate: [1e300, f64::INFINITY],
+        },
+        joint_range: None,
+    };
+    simulate_with(&scenario(), &off, &reference, &mut b).unwrap();
+    assert_eq!(common::trace_bits(&a), common::trace_bits(&b));
 }
 
 #[test]
 fn recorded_torque_is_saturated() {
     let reference = common::gait_reference(500, PAPER_DT);
-    let mut tr = Trace::new(500);
+    let mut tr = Trace::default();
     let safety = Safety {
         actuator: ActuatorLimits::EXOSKELETON,
         joint_range: Some(JointRange::EXOSKELETON),
@@ -36,7 +52,7 @@ fn recorded_torque_is_saturated() {
     let mut prev = [0.0, 0.0];
     for k in 0..500 {
         for (j, p) in prev.iter_mut().enumerate() {
-            let tau = tr.tau[j * 500 + k];
+            let tau = tr.tau()[j][k];
             assert!(tau.abs() <= 100.0);
             assert!((tau - *p).abs() <= 1e4 * PAPER_DT * (1.0 + 1e-12));
             *p = tau;
@@ -47,7 +63,7 @@ fn recorded_torque_is_saturated() {
 #[test]
 fn joint_range_stops_with_partial_trace() {
     let reference = common::gait_reference(3000, PAPER_DT);
-    let mut tr = Trace::new(3000);
+    let mut tr = Trace::default();
     // The gait reference's hip swings to -0.4 rad; a -0.2 rad floor must trip.
     let safety = Safety {
         joint_range: Some(JointRange {
@@ -63,13 +79,13 @@ fn joint_range_stops_with_partial_trace() {
     assert_eq!(joint, 0);
     assert!(q < -0.2 && step > 0 && (t - step as f64 * PAPER_DT).abs() < 1e-12);
     assert_eq!(tr.len(), step);
-    assert!((0..step).all(|k| tr.q[k] >= -0.2));
+    assert!(tr.q()[0].iter().all(|&q| q >= -0.2));
 }
 
 #[test]
 fn invalid_limits_are_rejected_before_running() {
     let reference = common::gait_reference(10, PAPER_DT);
-    let mut tr = Trace::new(10);
+    let mut tr = Trace::default();
     let safety = Safety {
         actuator: ActuatorLimits {
             max_torque: [-1.0, 1.0],

@@ -53,7 +53,7 @@ fn long_runs_stay_finite_bounded_and_allocation_free() {
     let dt = PAPER_DT;
     let stride = (1.2333 / dt) as usize;
     let leg = LegParams::paper_subject();
-    let plant = Plant::new(PlantKind::default(), leg, dt).unwrap();
+    let plant = PlantModel::new(PlantKind::default(), leg, dt).unwrap();
     for cfg in common::paper_controllers() {
         let mut ctrl = cfg.build(leg, dt).unwrap();
         let mut x = common::gait_sample(0.0).0;

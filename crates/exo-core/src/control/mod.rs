@@ -115,6 +115,39 @@ pub enum ControllerConfig {
 }
 
 impl ControllerConfig {
+    /// The controllers' names, in the order of the paper's Table 1.
+    pub const NAMES: [&'static str; 3] = ["afoftsmc", "csmc", "ftsmc"];
+
+    /// The default parameters of the controller called `name` (one of
+    /// [`ControllerConfig::NAMES`], in any letter case).
+    ///
+    /// # Errors
+    /// [`Error::UnknownName`] for any other name.
+    pub fn default_for(name: &str) -> Result<Self, Error> {
+        let is = |n: &str| name.eq_ignore_ascii_case(n);
+        if is("csmc") {
+            Ok(Self::Csmc(CsmcParams::default()))
+        } else if is("ftsmc") {
+            Ok(Self::Ftsmc(FtsmcParams::default()))
+        } else if is("afoftsmc") {
+            Ok(Self::Afoftsmc(AfoftsmcParams::default()))
+        } else {
+            Err(check::unknown("controller", name, &Self::NAMES))
+        }
+    }
+
+    /// Checks every parameter for sampling period `dt` without allocating the controller.
+    ///
+    /// # Errors
+    /// [`Error::InvalidParam`] or [`Error::InvalidLength`] naming the offending field.
+    pub fn validate(&self, dt: f64) -> Result<(), Error> {
+        match self {
+            Self::Csmc(p) => p.validate(dt),
+            Self::Ftsmc(p) => p.validate(dt),
+            Self::Afoftsmc(p) => p.validate(dt),
+        }
+    }
+
     /// Short lowercase name: `csmc`, `ftsmc` or `afoftsmc`.
     pub fn name(&self) -> &'static str {
         match self {
