@@ -138,7 +138,7 @@ fn paper_scenario(controller: ControllerConfig) -> Scenario {
         nominal: leg,
         true_leg: leg,
         controller,
-        plant: PlantKind::default(),
+        plant: Some(PlantKind::default()),
         disturbance: Disturbance::PAPER,
         x0,
         dt: PAPER_DT,
@@ -146,19 +146,22 @@ fn paper_scenario(controller: ControllerConfig) -> Scenario {
 }
 
 fn scenario(c: &mut Criterion) {
-    let refs: Vec<State> = (0..=3000).map(reference).collect();
-    let scenarios = [
-        paper_scenario(ControllerConfig::Afoftsmc(AfoftsmcParams::default())),
-        paper_scenario(ControllerConfig::Csmc(CsmcParams::default())),
-        paper_scenario(ControllerConfig::Ftsmc(FtsmcParams::default())),
-    ];
+    let refs: std::sync::Arc<[State]> = (0..=3000).map(reference).collect();
+    let jobs: Vec<Job> = [
+        ControllerConfig::Afoftsmc(AfoftsmcParams::default()),
+        ControllerConfig::Csmc(CsmcParams::default()),
+        ControllerConfig::Ftsmc(FtsmcParams::default()),
+    ]
+    .into_iter()
+    .map(|c| Job::new(paper_scenario(c), Safety::NONE, refs.clone()).unwrap())
+    .collect();
     let mut group = c.benchmark_group("scenario");
     group.sample_size(30);
     group.bench_function("paper_3x3000", |b| {
         b.iter(|| {
-            for sc in &scenarios {
-                let mut trace = Trace::new(3000);
-                simulate(black_box(sc), &refs, &mut trace).unwrap();
+            for job in &jobs {
+                let mut trace = Trace::new(3000).unwrap();
+                black_box(job).run(&mut trace, RunOptions::default()).unwrap();
                 black_box(&trace);
             }
         })
@@ -169,7 +172,8 @@ fn scenario(c: &mut Criterion) {
 /// Runs per second of `simulate_batch` on the paper's scenario, each controller alone
 /// (a run = one controller, 3000 steps, default continuous plant).
 fn batch(c: &mut Criterion) {
-    let refs: Vec<State> = (0..=3000).map(reference).collect();
+    let refs: std::sync::Arc<[State]> = (0..=3000).map(reference).collect();
+    let stop = std::sync::atomic::AtomicBool::new(false);
     let mut group = c.benchmark_group("batch");
     group.sample_size(10);
     const RUNS: usize = 64;
@@ -182,17 +186,19 @@ fn batch(c: &mut Criterion) {
         ("csmc", ControllerConfig::Csmc(CsmcParams::default())),
         ("ftsmc", ControllerConfig::Ftsmc(FtsmcParams::default())),
     ] {
-        let scenarios = vec![paper_scenario(cfg); RUNS];
-        let jobs: Vec<Job<'_>> = scenarios
-            .iter()
-            .map(|scenario| Job {
-                scenario,
-                safety: &Safety::NONE,
-                reference: &refs,
-            })
-            .collect();
+        let job = Job::new(paper_scenario(cfg), Safety::NONE, refs.clone()).unwrap();
+        let jobs = vec![job; RUNS];
+        // Each run's trace is read (its final state) and the trace reused, as exoctl's
+        // batch does.
         group.bench_function(format!("paper_{name}_x{RUNS}"), |b| {
-            b.iter(|| black_box(simulate_batch(black_box(&jobs))))
+            b.iter(|| {
+                black_box(simulate_batch(
+                    black_box(&jobs),
+                    Trace::default,
+                    |_, tr, r| (r, tr.q()[1].last().copied()),
+                    &stop,
+                ))
+            })
         });
     }
     group.finish();

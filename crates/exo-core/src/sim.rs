@@ -67,6 +67,45 @@ impl Safety {
         joint_range: None,
     };
 
+    /// Limits from their optional parts, as scenario files give them: a missing torque or
+    /// rate limit is none; the joint range needs both bounds or neither.
+    ///
+    /// # Errors
+    /// [`Error::InvalidParam`] for one joint bound without the other, and the errors of
+    /// [`Safety::validate`].
+    pub fn from_parts(
+        max_torque: Option<[f64; 2]>,
+        max_rate: Option<[f64; 2]>,
+        joint_min: Option<[f64; 2]>,
+        joint_max: Option<[f64; 2]>,
+    ) -> Result<Self, Error> {
+        let joint_range = match (joint_min, joint_max) {
+            (Some(min), Some(max)) => Some(JointRange { min, max }),
+            (None, None) => None,
+            (min, _) => {
+                return Err(Error::InvalidParam {
+                    name: if min.is_some() {
+                        "joint_max"
+                    } else {
+                        "joint_min"
+                    },
+                    value: f64::NAN,
+                    expected: "joint_min and joint_max given together (or neither)",
+                });
+            }
+        };
+        let off = ActuatorLimits::NONE;
+        let safety = Self {
+            actuator: ActuatorLimits {
+                max_torque: max_torque.unwrap_or(off.max_torque),
+                max_rate: max_rate.unwrap_or(off.max_rate),
+            },
+            joint_range,
+        };
+        safety.validate()?;
+        Ok(safety)
+    }
+
     /// # Errors
     /// Invalid actuator limits or joint range.
     pub fn validate(&self) -> Result<(), Error> {

@@ -29,6 +29,13 @@ pyo3::create_exception!(
     "A joint left its allowed range and the run stopped safely. Attributes: step, t, joint, q, partial."
 );
 
+pyo3::create_exception!(
+    exoctl._core,
+    PlantError,
+    ExoError,
+    "A plant object raised during a run: the run stopped at that step. Attributes: step, t, partial; the plant's exception is the __cause__."
+);
+
 static CONFIG_ERROR: PyOnceLock<Py<PyType>> = PyOnceLock::new();
 
 /// The `ConfigError(ExoError, ValueError)` class, created once per interpreter.
@@ -134,6 +141,39 @@ fn divergence_error(
     };
     match set() {
         Ok(()) => err,
+        Err(e) => e,
+    }
+}
+
+/// A `PlantError` for a plant's exception `cause` at `step`, with the partial results.
+pub fn plant_error(
+    py: Python<'_>,
+    step: usize,
+    t: f64,
+    cause: PyErr,
+    partial: Bound<'_, PyDict>,
+) -> PyErr {
+    let err = PlantError::new_err(format!(
+        "the plant raised at step {step} (t = {t} s): {}: {}",
+        cause
+            .get_type(py)
+            .name()
+            .map(|n| n.to_string())
+            .unwrap_or_else(|_| "?".to_owned()),
+        cause.value(py)
+    ));
+    let value = err.value(py);
+    let set = || -> PyResult<()> {
+        value.setattr("step", step)?;
+        value.setattr("t", t)?;
+        value.setattr("partial", partial)?;
+        Ok(())
+    };
+    match set() {
+        Ok(()) => {
+            err.set_cause(py, Some(cause));
+            err
+        }
         Err(e) => e,
     }
 }

@@ -1,4 +1,4 @@
-//! `Leg`: the Python face of `exo_core::leg::LegParams`.
+//! `LegParams`: the Python face of `exo_core::leg::LegParams` (one name in both).
 
 use exo_core::leg::{LegParams, LinkMass};
 use nalgebra::{Matrix2, Vector2};
@@ -8,10 +8,11 @@ use pyo3::exceptions::PyRuntimeError;
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 
+use crate::convert::Real;
 use crate::errors::PyExoError;
 
 /// Parameters of the 2-link swing leg (SI units; inertias about each segment's COM).
-#[pyclass(name = "Leg", module = "exoctl._core", frozen, eq, from_py_object)]
+#[pyclass(name = "LegParams", module = "exoctl._core", frozen, eq, from_py_object)]
 #[derive(Clone, Copy, PartialEq)]
 pub struct PyLeg(pub LegParams);
 
@@ -28,20 +29,22 @@ impl PyLeg {
     #[new]
     // Literal defaults so that the text signature shows them; a unit test pins them to
     // the core's constants.
-    #[pyo3(signature = (m1, m2, l1, l2, lc1, lc2, i1, i2, g = 9.81))]
+    #[pyo3(signature = (m1, m2, l1, l2, lc1, lc2, i1, i2, g = Real(9.81)))]
     #[allow(clippy::too_many_arguments)]
     fn new(
-        m1: f64,
-        m2: f64,
-        l1: f64,
-        l2: f64,
-        lc1: f64,
-        lc2: f64,
-        i1: f64,
-        i2: f64,
-        g: f64,
+        m1: Real,
+        m2: Real,
+        l1: Real,
+        l2: Real,
+        lc1: Real,
+        lc2: Real,
+        i1: Real,
+        i2: Real,
+        g: Real,
     ) -> Result<Self, PyExoError> {
-        Ok(Self(LegParams::new(m1, m2, l1, l2, lc1, lc2, i1, i2, g)?))
+        Ok(Self(LegParams::new(
+            m1.0, m2.0, l1.0, l2.0, lc1.0, lc2.0, i1.0, i2.0, g.0,
+        )?))
     }
 
     /// A leg from body mass (kg) and height (m) by Winter's anthropometric table.
@@ -169,10 +172,31 @@ impl PyLeg {
         self.0.kinetic(&Vector2::from(q), &Vector2::from(qd))
     }
 
+    fn __hash__(&self) -> u64 {
+        // Equal legs (eq compares every field) hash equally: hash the bit patterns.
+        let p = &self.0;
+        let mut h: u64 = 0xcbf2_9ce4_8422_2325;
+        for v in [p.m1, p.m2, p.l1, p.l2, p.lc1, p.lc2, p.i1, p.i2, p.g] {
+            // 0.0 and -0.0 are equal, so they must hash alike.
+            let bits = if v == 0.0 { 0 } else { v.to_bits() };
+            h = (h ^ bits).wrapping_mul(0x0100_0000_01b3);
+        }
+        h
+    }
+
+    /// Pickling (and `copy`): rebuilt from the nine parameters.
+    fn __reduce__<'py>(slf: &Bound<'py, Self>) -> PyResult<(Bound<'py, PyAny>, [f64; 9])> {
+        let p = slf.get().0;
+        Ok((
+            slf.get_type().into_any(),
+            [p.m1, p.m2, p.l1, p.l2, p.lc1, p.lc2, p.i1, p.i2, p.g],
+        ))
+    }
+
     fn __repr__(&self) -> String {
         let p = &self.0;
         format!(
-            "Leg(m1={}, m2={}, l1={}, l2={}, lc1={}, lc2={}, i1={}, i2={}, g={})",
+            "LegParams(m1={}, m2={}, l1={}, l2={}, lc1={}, lc2={}, i1={}, i2={}, g={})",
             p.m1, p.m2, p.l1, p.l2, p.lc1, p.lc2, p.i1, p.i2, p.g
         )
     }

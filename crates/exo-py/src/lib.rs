@@ -4,9 +4,13 @@
 //! the core, and converts back. No controller or model math is written in this crate.
 
 mod controller;
+mod convert;
 mod errors;
+mod gil;
+mod job;
 mod leg;
 mod params;
+mod plant;
 mod sim;
 
 use pyo3::prelude::*;
@@ -19,20 +23,31 @@ mod _core {
     #[pymodule_export]
     use crate::controller::PyController;
     #[pymodule_export]
-    use crate::errors::{DivergenceError, ExoError, JointLimitError};
+    use crate::errors::{DivergenceError, ExoError, JointLimitError, PlantError};
+    #[pymodule_export]
+    use crate::job::{PyJob, PyReference};
     #[pymodule_export]
     use crate::leg::PyLeg;
     #[pymodule_export]
     use crate::sim::{
-        batch_threads, check_controller, controller_defaults, disturbance_series,
-        exoskeleton_limits, integrate, simulate, simulate_batch, step_latencies,
+        batch_threads, check_controller, check_disturbance, check_limits, check_plant,
+        controller_defaults, disturbance_series, exoskeleton_limits, integrate, simulate,
+        simulate_batch, step_latencies, steps_for,
     };
 
     #[pymodule_init]
     fn init(m: &Bound<'_, PyModule>) -> PyResult<()> {
+        use exo_core::prelude::*;
         m.add("ConfigError", errors::config_error_type(m.py())?)?;
         m.add("__version__", env!("CARGO_PKG_VERSION"))?;
-        m.add("DEFAULT_SUBSTEPS", exo_core::plant::DEFAULT_SUBSTEPS)?;
+        m.add("DEFAULT_SUBSTEPS", DEFAULT_SUBSTEPS)?;
+        m.add("MAX_SUBSTEPS", MAX_SUBSTEPS)?;
+        m.add("MAX_STEPS", MAX_STEPS)?;
+        m.add("MAX_MEMORY", exo_core::fractional::MAX_MEMORY)?;
+        // The core's name lists: the Python layer validates against these, not copies.
+        m.add("CONTROLLERS", ControllerConfig::NAMES.to_vec())?;
+        m.add("PLANTS", PlantKind::NAMES.to_vec())?;
+        m.add("DISTURBANCES", Disturbance::NAMES.to_vec())?;
         Ok(())
     }
 }

@@ -58,18 +58,8 @@ fn afoftsmc_fields(p: &mut AfoftsmcParams) -> Vec<(&'static str, Field<'_>)> {
     ]
 }
 
-fn default_config(py: Python<'_>, name: &str) -> PyResult<ControllerConfig> {
-    Ok(match name {
-        "csmc" => ControllerConfig::Csmc(CsmcParams::default()),
-        "ftsmc" => ControllerConfig::Ftsmc(FtsmcParams::default()),
-        "afoftsmc" => ControllerConfig::Afoftsmc(AfoftsmcParams::default()),
-        other => {
-            return Err(config_error(
-                py,
-                format!("unknown controller `{other}`: expected one of csmc, ftsmc, afoftsmc"),
-            ));
-        }
-    })
+fn default_config(name: &str) -> PyResult<ControllerConfig> {
+    ControllerConfig::default_for(name).map_err(|e| PyExoError(e).into())
 }
 
 fn with_fields<R>(
@@ -106,7 +96,7 @@ fn kernel_name(k: FractionalKernel) -> &'static str {
 
 /// The defaults of controller `name` as a dict.
 pub fn defaults_dict<'py>(py: Python<'py>, name: &str) -> PyResult<Bound<'py, PyDict>> {
-    config_to_dict(py, &default_config(py, name)?)
+    config_to_dict(py, &default_config(name)?)
 }
 
 /// Every parameter of `cfg` as a dict, in the form `config_from_dict` accepts.
@@ -203,7 +193,7 @@ pub fn config_from_dict(
     name: &str,
     overrides: Option<&Bound<'_, PyDict>>,
 ) -> PyResult<ControllerConfig> {
-    let mut cfg = default_config(py, name)?;
+    let mut cfg = default_config(name)?;
     let Some(overrides) = overrides else {
         return Ok(cfg);
     };

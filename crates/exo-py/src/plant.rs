@@ -1,0 +1,97 @@
+//! A Python object as a core [`Plant`]: the runner drives it like the built-in plants.
+//!
+//! The object needs `reset(x0)` and `step(tau) -> x`: `x0` and `x` are
+//! `(q1, q2, q̇1, q̇2)` (a NumPy array is passed; any sequence of 4 reals may come back),
+//! `tau` the torque held at the joints over the step (control plus disturbance), N·m.
+//! A Python exception in either ends the run at that step: it is kept here and raised by
+//! the binding as the cause of a `PlantError` carrying the partial results.
+
+use exo_core::prelude::*;
+use nalgebra::Vector2;
+use numpy::{PyArray1, PyReadonlyArray1, PyUntypedArrayMethods};
+use pyo3::prelude::*;
+
+use crate::convert::reals;
+use crate::errors::config_error;
+
+/// A Python plant, stepped with the GIL held.
+pub struct PyPlant<'py> {
+    obj: Bound<'py, PyAny>,
+    dt: f64,
+    /// The exception that stopped the run, if one did.
+    pub error: Option<PyErr>,
+}
+
+impl<'py> PyPlant<'py> {
+    /// Wraps `obj` for runs at period `dt`.
+    ///
+    /// # Errors
+    /// `ConfigError` unless `obj` has callable `reset` and `step`.
+    pub fn new(obj: Bound<'py, PyAny>, dt: f64) -> PyResult<Self> {
+        let py = obj.py();
+        for method in ["reset", "step"] {
+            let ok = obj
+                .getattr(method)
+                .map(|m| m.is_callable())
+                .unwrap_or(false);
+            if !ok {
+                let ty = obj.get_type().name()?;
+                return Err(config_error(
+                    py,
+                    format!(
+                        "plant: a {ty} is not a plant: it needs methods reset(x0) and step(tau) -> x"
+                    ),
+                ));
+            }
+        }
+        Ok(Self {
+            obj,
+            dt,
+            error: None,
+        })
+    }
+
+    fn fail(&mut self, err: PyErr, step: usize) -> exo_core::Error {
+        self.error = Some(err);
+        exo_core::Error::PlantFailed {
+            step,
+            t: step as f64 * self.dt,
+        }
+    }
+
+    fn state(&self, x: &Bound<'py, PyAny>) -> PyResult<State> {
+        let py = x.py();
+        // The usual case, a float64 array, without a Python-level iteration.
+        if let Ok(a) = x.extract::<PyReadonlyArray1<'py, f64>>() {
+            if let (4, Ok(s)) = (a.len(), a.as_slice()) {
+                return Ok(State::from_array([s[0], s[1], s[2], s[3]]));
+            }
+        }
+        reals::<4>(py, "the state returned by plant.step", x).map(State::from_array)
+    }
+}
+
+impl Plant for PyPlant<'_> {
+    fn dt(&self) -> f64 {
+        self.dt
+    }
+
+    fn reset(&mut self, x0: &State) -> Result<(), exo_core::Error> {
+        let py = self.obj.py();
+        let x0 = PyArray1::from_slice(py, &x0.to_array());
+        match self.obj.call_method1("reset", (x0,)) {
+            Ok(_) => Ok(()),
+            Err(e) => Err(self.fail(e, 0)),
+        }
+    }
+
+    fn step(&mut self, tau: &Vector2<f64>, k: usize) -> Result<State, exo_core::Error> {
+        let py = self.obj.py();
+        let tau = PyArray1::from_slice(py, &[tau.x, tau.y]);
+        let next = self
+            .obj
+            .call_method1("step", (tau,))
+            .and_then(|x| self.state(&x));
+        next.map_err(|e| self.fail(e, k))
+    }
+}
