@@ -12,7 +12,7 @@ from exoctl import _core
 
 
 def builtin_open_loop(
-    leg: exoctl.Leg,
+    leg: exoctl.LegParams,
     x0: Sequence[float],
     tau: NDArray[np.float64],
     dt: float,
@@ -25,7 +25,7 @@ def builtin_open_loop(
 
     Parameters
     ----------
-    leg : exoctl.Leg
+    leg : exoctl.LegParams
         The plant's leg.
     x0 : sequence of 4 floats
         Initial state.

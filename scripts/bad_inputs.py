@@ -33,15 +33,15 @@ def _explicit_leg() -> exoctl.LegParams:
 
 
 CASES: list[tuple[str, Callable[[], object]]] = [
-    ("negative thigh mass", lambda: exoctl.Leg(-1, 4, 0.4, 0.4, 0.2, 0.2, 0.1, 0.1)),
-    ("thigh COM beyond the thigh", lambda: exoctl.Leg(7, 4, 0.4, 0.4, 0.5, 0.2, 0.1, 0.1)),
-    ("NaN inertia", lambda: exoctl.Leg(7, 4, 0.4, 0.4, 0.2, 0.2, float("nan"), 0.1)),
-    ("zero body mass", lambda: exoctl.Leg.winter(0.0, 1.8)),
+    ("negative thigh mass", lambda: exoctl.LegParams(-1, 4, 0.4, 0.4, 0.2, 0.2, 0.1, 0.1)),
+    ("thigh COM beyond the thigh", lambda: exoctl.LegParams(7, 4, 0.4, 0.4, 0.5, 0.2, 0.1, 0.1)),
+    ("NaN inertia", lambda: exoctl.LegParams(7, 4, 0.4, 0.4, 0.2, 0.2, float("nan"), 0.1)),
+    ("zero body mass", lambda: exoctl.LegParams.winter(0.0, 1.8)),
     (
         "ill-conditioned leg (1 mg shank)",
-        lambda: exoctl.Leg(7, 1e-9, 0.4, 0.4, 0.2, 0.2, 0.1, 1e-12),
+        lambda: exoctl.LegParams(7, 1e-9, 0.4, 0.4, 0.2, 0.2, 0.1, 1e-12),
     ),
-    ("negative exoskeleton link mass", lambda: exoctl.Leg.winter().with_exo(thigh_mass=-1.0)),
+    ("negative exoskeleton link mass", lambda: exoctl.LegParams.winter().with_exo(thigh_mass=-1.0)),
     ("unknown controller", lambda: exoctl.Controller("pid")),
     ("unknown parameter", lambda: exoctl.Controller("csmc", params={"gain": 1.0})),
     ("alpha = 1", lambda: exoctl.Controller("afoftsmc", params={"alpha": 1.0})),

@@ -1,17 +1,12 @@
 """Benchmark the OpenSim co-simulation: wall time, and each step split into its parts.
 
-Per step the loop (``exoctl.opensim_plant.OpenSimPlant.run``) does:
-
-- **read**: four OpenSim calls for ``q`` and ``q̇`` (``Coordinate.getValue`` /
-  ``getSpeedValue`` on the Manager's state);
-- **controller**: ``exoctl.Controller.step``, the Rust controller through the bindings;
-- **write**: two ``setOverrideActuation`` calls;
-- **integrate**: ``Manager.integrate((k + 1) T)``;
-- **bookkeeping**: exoctl's finiteness checks and the appends that record the run.
-
-The split comes from a copy of that loop with a ``perf_counter_ns`` between the parts (the
-timer's own cost is measured and subtracted). exoctl's share is controller + bookkeeping;
-the uninstrumented loop's time per step is printed beside the instrumented total.
+The loop is exoctl's Rust runner (``exoctl._core.simulate(job, plant=...)``); per step it
+computes the torque (Rust controller, limits, checks, recording) and calls the plant's
+``step`` (:meth:`exoctl.plants.opensim.OpenSimPlant.step`: two ``setOverrideActuation``
+calls, ``Manager.integrate((k + 1) T)`` and four reads of ``q`` and ``q̇``). The split
+times that call from Python with a proxy plant (the timer's own cost is measured and
+subtracted): exoctl's share is everything else of a step — the runner, the controller and
+the crossing of the Python boundary.
 
 Goals (benchmarks, not tests): exoctl's share under 5 % of a step; a 3 s ``opensim-leg``
 co-simulation (``exoctl.simulate``, set-up included) under 0.5 s wall time.
@@ -33,36 +28,27 @@ import os
 import platform
 import statistics
 import time
-from collections.abc import Sequence
 from typing import Any
 
-import numpy as np
-
 import exoctl
-from exoctl import opensim_plant
-from exoctl.simulation import reference_trajectory
-
-PARTS = ("read", "controller", "write", "integrate", "bookkeeping")
-EXOCTL_PARTS = ("controller", "bookkeeping")
+from exoctl import _core
+from exoctl.plants import opensim as opensim_plant
 
 
-def _inputs(sc: exoctl.Scenario) -> tuple[list[Any], tuple[float, ...], Any]:
-    q_ref, qd_ref = reference_trajectory(sc)
-    reference = [
-        (float(a), float(b), float(c), float(d))
-        for a, b, c, d in zip(q_ref[0], q_ref[1], qd_ref[0], qd_ref[1], strict=True)
-    ]
-    x0 = tuple(np.asarray(reference[0]) - np.asarray(sc.initial_error))
-    disturbance = opensim_plant.disturbance_series(sc)
-    return reference, x0, disturbance
+class _Timed:
+    """A plant proxy that adds up the time spent in the plant's ``step``."""
 
+    def __init__(self, plant: opensim_plant.OpenSimPlant) -> None:
+        self.plant, self.ns = plant, 0
 
-def _fresh(sc: exoctl.Scenario) -> tuple[opensim_plant.OpenSimPlant, exoctl.Controller]:
-    _, x0, _ = _inputs(sc)
-    plant = opensim_plant.plant_for(sc)
-    plant.reset(x0)
-    ctrl = exoctl.Controller(sc.controller, sc.core_params(), leg=sc.leg.build(), dt=sc.dt)
-    return plant, ctrl
+    def reset(self, x0: Any) -> None:
+        self.plant.reset(x0)
+
+    def step(self, tau: Any) -> Any:
+        t0 = time.perf_counter_ns()
+        x = self.plant.step(tau)
+        self.ns += time.perf_counter_ns() - t0
+        return x
 
 
 def _timer_cost() -> float:
@@ -74,57 +60,10 @@ def _timer_cost() -> float:
     return (clock() - t0) / n
 
 
-def instrumented(
-    plant: opensim_plant.OpenSimPlant,
-    ctrl: exoctl.Controller,
-    reference: Sequence[Any],
-    disturbance: Sequence[Any],
-) -> dict[str, float]:
-    """The production loop with a timer between its parts; mean ns per step of each part."""
-    clock = time.perf_counter_ns
-    manager = plant._manager
-    hip, knee = plant._coords
-    motor_hip, motor_knee = plant._motors
-    step, dt, isfinite = ctrl.step, plant.dt, math.isfinite
-    xs: list[Any] = []
-    us: list[Any] = []
-    ss: list[Any] = []
-    acc = dict.fromkeys(PARTS, 0)
-    n = len(reference) - 1
-    for k in range(n):
-        t0 = clock()
-        st = manager.getState()
-        x = (hip.getValue(st), knee.getValue(st), hip.getSpeedValue(st), knee.getSpeedValue(st))
-        t1 = clock()
-        ok = isfinite(x[0] + x[1] + x[2] + x[3])
-        t2 = clock()
-        u, s = step(x, reference[k], reference[k + 1])
-        t3 = clock()
-        ok = ok and isfinite(u[0] + u[1] + s[0] + s[1])
-        xs.append(x)
-        us.append(u)
-        ss.append(s)
-        d = disturbance[k]
-        a, b = u[0] + d[0], u[1] + d[1]
-        t4 = clock()
-        motor_hip.setOverrideActuation(st, a)
-        motor_knee.setOverrideActuation(st, b)
-        t5 = clock()
-        manager.integrate((k + 1) * dt)
-        t6 = clock()
-        assert ok
-        acc["read"] += t1 - t0
-        acc["bookkeeping"] += (t2 - t1) + (t4 - t3)
-        acc["controller"] += t3 - t2
-        acc["write"] += t5 - t4
-        acc["integrate"] += t6 - t5
-    # Six timer calls per step, each part is bracketed by two: one timer cost per interval.
-    cost = _timer_cost()
-    out = {p: acc[p] / n for p in PARTS}
-    for p in PARTS:
-        intervals = 2 if p == "bookkeeping" else 1
-        out[p] = max(out[p] - intervals * cost, 0.0)
-    return out
+def _plant(sc: exoctl.Scenario) -> opensim_plant.OpenSimPlant:
+    plant = opensim_plant.plant_for(sc)
+    plant.nominal = None  # the start-up check is timed with the wall time, not the loop
+    return plant
 
 
 def bench(plant_name: str, controller: str, duration: float, repeat: int) -> None:
@@ -143,26 +82,30 @@ def bench(plant_name: str, controller: str, duration: float, repeat: int) -> Non
         f"median {statistics.median(walls):.3f} s over {repeat}"
     )
 
-    reference, _, disturbance = _inputs(sc)
-    loops, splits = [], []
+    job = exoctl.job_for(sc)
+    loops, plant_parts = [], []
+    cost = _timer_cost()
     for _ in range(repeat):
-        plant, ctrl = _fresh(sc)
+        plant = _plant(sc)
         t0 = time.perf_counter_ns()
-        plant.run(ctrl, reference, disturbance)
+        _core.simulate(job, plant=plant)
         loops.append((time.perf_counter_ns() - t0) / n)
-        plant, ctrl = _fresh(sc)
-        splits.append(instrumented(plant, ctrl, reference, disturbance))
+        timed = _Timed(_plant(sc))
+        t0 = time.perf_counter_ns()
+        _core.simulate(job, plant=timed)
+        total = (time.perf_counter_ns() - t0) / n
+        inside = max(timed.ns / n - cost, 0.0)
+        plant_parts.append((total - 2 * cost, inside))
     loop = min(loops)
-    split = {p: min(s[p] for s in splits) for p in PARTS}
-    total = sum(split.values())
-    print(f"loop only (OpenSimPlant.run): {loop / 1e3:.1f} µs/step, {loop * n / 1e9:.3f} s")
-    print("per-step split (instrumented loop, min over runs):")
-    for p in PARTS:
-        owner = "exoctl" if p in EXOCTL_PARTS else "OpenSim"
-        print(f"  {p:<12} {split[p] / 1e3:8.2f} µs  {100 * split[p] / total:6.2f} %  ({owner})")
-    share = sum(split[p] for p in EXOCTL_PARTS) / total
-    print(f"  {'total':<12} {total / 1e3:8.2f} µs")
-    print(f"exoctl share (controller + bookkeeping): {100 * share:.2f} % of a step")
+    total, inside = min(plant_parts)
+    share = max(total - inside, 0.0) / total
+    print(
+        f"loop only (Rust runner + OpenSim plant): {loop / 1e3:.1f} µs/step, {loop * n / 1e9:.3f} s"
+    )
+    print("per-step split (timed plant proxy, least disturbed run):")
+    print(f"  {'OpenSim step':<28} {inside / 1e3:8.2f} µs  (write, integrate, read)")
+    print(f"  {'exoctl (runner + boundary)':<28} {(total - inside) / 1e3:8.2f} µs")
+    print(f"exoctl share: {100 * share:.2f} % of a step")
     goal = "met" if share < 0.05 else "NOT met"
     print(f"goal exoctl share < 5 %: {goal}")
     if plant_name == "opensim-leg" and math.isclose(duration, 3.0):

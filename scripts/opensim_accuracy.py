@@ -24,15 +24,16 @@ import numpy as np
 
 import exoctl
 from _replay import builtin_open_loop
-from exoctl import _core, opensim_plant
-from exoctl.opensim_plant import OpenSimPlant
+from exoctl import _core
+from exoctl.plants import opensim as opensim_plant
+from exoctl.plants.opensim import OpenSimPlant
 
 CONTROLLERS = ("afoftsmc", "csmc", "ftsmc")
 
 
 def zero_torque_swing() -> None:
     """Section 1."""
-    leg = exoctl.Leg.winter()
+    leg = exoctl.LegParams.winter()
     x0 = (math.radians(30.0), 0.0, 0.0, 0.0)
     n = 1000
     zero = np.zeros((2, n))
@@ -82,8 +83,9 @@ def timing() -> None:
         q_ref, qd_ref = exoctl.simulation.reference_trajectory(sc)
         x0 = np.array([q_ref[0, 0], q_ref[1, 0], qd_ref[0, 0], qd_ref[1, 0]])
         plant = opensim_plant.plant_for(sc)
-        plant.reset(tuple(x0 - np.asarray(sc.initial_error)))
-        check = plant.check_timing(sc.leg.build())
+        plant.reset(tuple(x0 - np.asarray(sc.initial_error)))  # runs the check
+        check = plant.timing
+        assert check is not None
         print(
             f"   {plant_name:<13} ratio dq/(T dqd) = ({check.ratio[0]:.6f}, {check.ratio[1]:.6f}) "
             f"(1/2 = held over step k); dqd = ({check.dqd[0]:.5f}, {check.dqd[1]:.5f}) rad/s, "
@@ -101,7 +103,8 @@ def human_convergence(duration: float) -> None:
         runs, costs = {}, {}
         for accuracy in accuracies:
             t0 = time.perf_counter()
-            runs[accuracy] = opensim_plant.simulate_opensim(sc, accuracy=accuracy)
+            plant = opensim_plant.plant_for(sc, accuracy=accuracy)
+            runs[accuracy] = exoctl.simulate(sc, plant=plant)
             costs[accuracy] = (time.perf_counter() - t0) / sc.n_steps
         ref = runs[1e-10]
         for accuracy in accuracies[:-1]:

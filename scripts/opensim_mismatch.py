@@ -32,8 +32,8 @@ import numpy as np
 
 import exoctl
 from _sweep import run_table
-from exoctl import opensim_plant
-from exoctl.opensim_plant import OpenSimPlant
+from exoctl.plants import opensim as opensim_plant
+from exoctl.plants.opensim import OpenSimPlant
 
 CONTROLLERS = ("afoftsmc", "csmc", "ftsmc")
 POSES = ((0.0, 0.0), (0.3, -0.5), (-0.3, -1.0), (0.2, -1.2))
@@ -78,7 +78,7 @@ def _inverse_dynamics(model: Any, muscles: bool) -> list[tuple[np.ndarray, np.nd
     return out
 
 
-def mismatch_table(nominal: exoctl.Leg) -> None:
+def mismatch_table(nominal: exoctl.LegParams) -> None:
     """Print hold torques and inertia matrices of the three models at :data:`POSES`."""
     skeleton = _inverse_dynamics(opensim_plant.build_human_model(muscles=False), False)
     human = _inverse_dynamics(opensim_plant.build_human_model(), True)
@@ -110,9 +110,9 @@ def main(argv: list[str] | None = None) -> int:
     results: dict[tuple[str, str], exoctl.Result] = {}
     for c in CONTROLLERS:
         results[c, "nominal"] = exoctl.simulate(nominal.replace(controller=c))
-        results[c, "skeleton"] = opensim_plant.simulate_opensim(
-            human.replace(controller=c), plant=OpenSimPlant.human(muscles=False)
-        )
+        skeleton = OpenSimPlant.human(muscles=False)
+        skeleton.nominal = human.leg.build()  # the same start-up check as the registry's
+        results[c, "skeleton"] = exoctl.simulate(human.replace(controller=c), plant=skeleton)
         results[c, "human"] = exoctl.simulate(human.replace(controller=c))
         winter = human.replace(controller=c, leg=exoctl.Scenario.paper().leg)
         results[c, "human, Winter nominal"] = exoctl.simulate(winter)

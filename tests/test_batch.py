@@ -12,7 +12,7 @@ import pytest
 import exoctl
 from exoctl import _core
 from exoctl.scenario import DisturbanceSpec, LegSpec, LimitsSpec, ReferenceSpec, Scenario
-from exoctl.simulation import SERIES, _core_kwargs
+from exoctl.simulation import SERIES, job_for
 
 KEYS = ("t", *SERIES)
 
@@ -59,7 +59,7 @@ def test_batch_accepts_any_sequence_and_rejects_non_scenarios() -> None:
     sc = Scenario.paper().replace(duration=0.05, controller="csmc")
     (got,) = exoctl.simulate_batch((sc,))
     _assert_same(got, exoctl.simulate(sc))
-    with pytest.raises(TypeError, match=r"scenarios\[1\]"):
+    with pytest.raises(exoctl.ConfigError, match=r"scenarios\[1\]: not a Scenario"):
         exoctl.simulate_batch([sc, "paper"])  # type: ignore[list-item]
     with pytest.raises(ValueError, match="on_error"):
         exoctl.simulate_batch([sc], on_error="ignore")  # type: ignore[call-overload]
@@ -114,25 +114,50 @@ def test_failures_can_be_returned_in_place() -> None:
     assert partial.n_steps == stop.step
 
 
-def test_core_batch_reports_bad_jobs_by_index() -> None:
+def test_a_bad_scenario_fails_in_its_own_slot_and_the_others_run() -> None:
     sc = Scenario.paper().replace(duration=0.05)
-    good = _core_kwargs(sc)
-    with pytest.raises(_core.ConfigError, match=r"jobs\[1\] lacks `dt`"):
-        _core.simulate_batch([good, {k: v for k, v in good.items() if k != "dt"}])
-    with pytest.raises(_core.ConfigError, match=r"jobs\[0\]: unknown key `speed`"):
-        _core.simulate_batch([{**good, "speed": 1}])
-    with pytest.raises(_core.ConfigError, match=r"jobs\[0\]: .*plant"):
-        _core.simulate_batch([{**good, "plant": "opensim"}])
-    # A range error the core finds when it builds the run stays in that run's slot.
-    bad_gain = {**good, "controller": "csmc", "params": {"q_c": -1.0}}
-    (out,) = _core.simulate_batch([bad_gain])
-    assert isinstance(out, _core.ConfigError) and "q_c" in str(out)
+    missing = sc.replace(reference=exoctl.ReferenceSpec(path="/nonexistent/ref.csv"))
+    results = exoctl.simulate_batch([sc, missing, "not a scenario", sc], on_error="return")  # type: ignore[list-item]
+    assert isinstance(results[0], exoctl.Result) and isinstance(results[3], exoctl.Result)
+    assert isinstance(results[1], exoctl.ConfigError) and "ref.csv" in str(results[1])
+    assert isinstance(results[2], exoctl.ConfigError) and "not a Scenario" in str(results[2])
+    with pytest.raises(exoctl.ConfigError, match="sequence of Scenarios"):
+        exoctl.simulate_batch(sc)  # type: ignore[arg-type]
+
+
+def test_jobs_are_validated_by_the_core_when_built() -> None:
+    ref = job_for(Scenario.paper().replace(duration=0.05)).reference
+    leg = exoctl.LegParams.winter()
+    with pytest.raises(_core.ConfigError, match=r"controller `csmc`.*q_c"):
+        _core.Job(reference=ref, leg=leg, controller="csmc", params={"q_c": -1.0})
+    with pytest.raises(_core.ConfigError, match=r"unknown plant `opensim`"):
+        _core.Job(reference=ref, leg=leg, controller="csmc", plant="opensim")
+    with pytest.raises(_core.ConfigError, match=r"amplitude"):
+        _core.Job(reference=ref, leg=leg, controller="csmc", disturbance="paper", amplitude=-1)
+    with pytest.raises(_core.ConfigError, match=r"joint_m(in|ax)"):
+        _core.Job(reference=ref, leg=leg, controller="csmc", joint_min=[-1, -2])
+    with pytest.raises(_core.ConfigError, match="real number"):
+        _core.Job(reference=ref, leg=leg, controller="csmc", amplitude=True)
+    with pytest.raises(_core.ConfigError, match="substeps"):
+        _core.Job(reference=ref, leg=leg, controller="csmc", substeps=_core.MAX_SUBSTEPS + 1)
+    job = _core.Job(reference=ref, leg=leg, controller="CSMC", initial_error=[0, 0.05, 0, 0])
+    assert job.controller == "csmc" and job.steps == 50 and job.reference is ref
+    assert job.x0 == pytest.approx((ref.q[0, 0], ref.q[1, 0] - 0.05, ref.qd[0, 0], ref.qd[1, 0]))
+
+
+def test_jobs_share_one_reference_and_its_output_arrays() -> None:
+    sc = Scenario.paper().replace(duration=0.05)
+    a, b = job_for(sc), job_for(sc.replace(controller="csmc"))
+    assert a.reference is b.reference
+    out = _core.simulate_batch([a, b])
+    assert all(out[0][k] is out[1][k] for k in ("t", "q_ref", "qd_ref"))
+    assert not out[0]["q_ref"].flags.writeable
 
 
 def test_batch_releases_the_gil_while_it_computes() -> None:
     # While the core computes, another Python thread keeps running. If the GIL were held,
     # the counter could only advance before the call starts and after it returns.
-    jobs = [_core_kwargs(Scenario.paper().replace(controller="afoftsmc"))] * 96
+    jobs = [job_for(Scenario.paper().replace(controller="afoftsmc"))] * 96
     started = threading.Event()
 
     def work() -> None:
@@ -163,10 +188,10 @@ def test_opensim_plants_run_in_order_beside_core_runs() -> None:
         _assert_same(got, exoctl.simulate(sc))
 
 
-def test_ctrl_c_stops_a_batch_between_chunks() -> None:
-    # 32 chunks of 64 runs (about a third of a second on two cores); SIGINT arrives after
-    # a few chunks and the check between chunks raises KeyboardInterrupt.
-    jobs = [_core_kwargs(Scenario.paper().replace(controller="csmc", duration=1.0))] * 2048
+def test_ctrl_c_stops_a_batch() -> None:
+    # 2048 runs (about a second on two cores); SIGINT arrives after 30 ms, the runs in
+    # progress stop at their next step and the batch raises KeyboardInterrupt.
+    jobs = [job_for(Scenario.paper().replace(controller="csmc", duration=1.0))] * 2048
     timer = threading.Timer(0.03, os.kill, (os.getpid(), signal.SIGINT))
     timer.start()
     try:

@@ -13,7 +13,7 @@ import pytest
 from exoctl import _core, cli
 from exoctl.bench import Latency, measure
 from exoctl.scenario import Scenario
-from exoctl.simulation import _core_kwargs
+from exoctl.simulation import job_for
 
 QUICK = ["--repeats", "1", "--calls", "200", "--runs", "4", "--rounds", "1"]
 
@@ -61,7 +61,7 @@ def test_measure_can_skip_the_python_and_batch_parts() -> None:
 
 def test_step_latencies_cover_every_step() -> None:
     sc = Scenario.paper().replace(duration=0.2)
-    laps = _core.step_latencies(_core_kwargs(sc), repeats=3)
+    laps = _core.step_latencies(job_for(sc), repeats=3)
     assert laps.shape == (600,) and laps.dtype == np.float64
     assert np.all(laps >= 0) and np.all(np.isfinite(laps))
     lat = Latency.of(laps)

@@ -36,7 +36,7 @@ def test_reset_and_properties() -> None:
     assert ctrl.name == "afoftsmc" and ctrl.dt == 0.001
     assert ctrl.params["memory"] == 10 and ctrl.params["sigma"] == [2.0, 2.0]
     assert ctrl.params["lambda"] == -1.7
-    assert isinstance(ctrl.leg, exoctl.Leg)
+    assert isinstance(ctrl.leg, exoctl.LegParams)
 
 
 def test_accepts_numpy_arrays_and_tuples() -> None:

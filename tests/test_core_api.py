@@ -31,7 +31,8 @@ def test_exception_hierarchy() -> None:
 def test_package_exports() -> None:
     for name in exoctl.__all__:
         assert hasattr(exoctl, name), name
-    assert exoctl.Leg is _core.Leg
+    assert exoctl.LegParams is _core.LegParams
+    assert exoctl.PlantError is _core.PlantError and issubclass(_core.PlantError, _core.ExoError)
     assert isinstance(exoctl.__version__, str) and exoctl.__version__[0].isdigit()
 
 
@@ -39,7 +40,7 @@ def test_package_exports() -> None:
 
 
 def test_leg_attributes_and_dict() -> None:
-    leg = _core.Leg(8.0, 5.0, 0.45, 0.42, 0.2, 0.26, 0.18, 0.13)
+    leg = _core.LegParams(8.0, 5.0, 0.45, 0.42, 0.2, 0.26, 0.18, 0.13)
     assert leg.to_dict() == {
         "m1": 8.0,
         "m2": 5.0,
@@ -57,15 +58,15 @@ def test_leg_attributes_and_dict() -> None:
 
 
 def test_winter_leg_of_the_paper_subject() -> None:
-    leg = _core.Leg.winter()
-    assert leg.to_dict() == _core.Leg.winter(72.6, 1.814).to_dict()
+    leg = _core.LegParams.winter()
+    assert leg.to_dict() == _core.LegParams.winter(72.6, 1.814).to_dict()
     # Winter's table: thigh 0.100 BM and 0.245 H, shank + foot 0.061 BM and 0.246 H.
     assert leg.m1 == pytest.approx(7.26) and leg.m2 == pytest.approx(0.061 * 72.6)
     assert leg.l1 == pytest.approx(0.245 * 1.814) and leg.l2 == pytest.approx(0.246 * 1.814)
 
 
 def test_with_exo_adds_the_link_masses() -> None:
-    leg = _core.Leg.winter()
+    leg = _core.LegParams.winter()
     heavier = leg.with_exo(2.0, 0.2, 0.05, 1.0, 0.15, 0.02)
     assert heavier.m1 == pytest.approx(leg.m1 + 2.0)
     assert heavier.m2 == pytest.approx(leg.m2 + 1.0)
@@ -76,11 +77,11 @@ def test_with_exo_adds_the_link_masses() -> None:
 @pytest.mark.parametrize(
     ("make", "name"),
     [
-        (lambda: _core.Leg(-1.0, 5.0, 0.45, 0.42, 0.2, 0.26, 0.18, 0.13), "m1"),
-        (lambda: _core.Leg(8.0, 5.0, 0.45, 0.42, 0.5, 0.26, 0.18, 0.13), "lc1"),
-        (lambda: _core.Leg(8.0, 5.0, 0.45, 0.42, 0.2, 0.26, 0.18, float("nan")), "i2"),
-        (lambda: _core.Leg.winter(0.0, 1.8), "body_mass"),
-        (lambda: _core.Leg.winter().with_exo(thigh_mass=-1.0), "thigh_mass"),
+        (lambda: _core.LegParams(-1.0, 5.0, 0.45, 0.42, 0.2, 0.26, 0.18, 0.13), "m1"),
+        (lambda: _core.LegParams(8.0, 5.0, 0.45, 0.42, 0.5, 0.26, 0.18, 0.13), "lc1"),
+        (lambda: _core.LegParams(8.0, 5.0, 0.45, 0.42, 0.2, 0.26, 0.18, float("nan")), "i2"),
+        (lambda: _core.LegParams.winter(0.0, 1.8), "body_mass"),
+        (lambda: _core.LegParams.winter().with_exo(thigh_mass=-1.0), "thigh_mass"),
     ],
 )
 def test_leg_validation(make: Any, name: str) -> None:
@@ -89,7 +90,7 @@ def test_leg_validation(make: Any, name: str) -> None:
 
 
 def test_leg_dynamics_shapes_and_consistency() -> None:
-    leg = _core.Leg.winter()
+    leg = _core.LegParams.winter()
     q, qd = np.array([0.3, -0.8]), np.array([1.2, -2.0])
     m = leg.mass_matrix(q)
     assert m.shape == (2, 2) and m.dtype == np.float64
@@ -145,25 +146,21 @@ def test_controller_defaults_have_the_documented_keys() -> None:
 # ----------------------------------------------------------------------------- _core.simulate
 
 
-def _core_inputs(n: int = 20, **changes: Any) -> dict[str, Any]:
-    leg = _core.Leg.winter()
+def _reference(n: int = 20) -> _core.Reference:
     t = np.arange(n + 1) * 0.001
-    q_ref = np.ascontiguousarray(np.vstack([0.2 * np.sin(t), -0.5 + 0.1 * np.cos(t)]))
-    qd_ref = np.ascontiguousarray(np.vstack([0.2 * np.cos(t), -0.1 * np.sin(t)]))
+    q_ref = np.vstack([0.2 * np.sin(t), -0.5 + 0.1 * np.cos(t)])
+    qd_ref = np.vstack([0.2 * np.cos(t), -0.1 * np.sin(t)])
+    return _core.Reference(q_ref, qd_ref, 0.001)
+
+
+def _job_inputs(**changes: Any) -> dict[str, Any]:
     inputs: dict[str, Any] = dict(
-        leg=leg,
-        true_leg=leg,
+        reference=_reference(),
+        leg=_core.LegParams.winter(),
         controller="csmc",
         params={},
         plant="continuous",
         substeps=1,
-        q_ref=q_ref,
-        qd_ref=qd_ref,
-        x0=np.array([q_ref[0, 0], q_ref[1, 0], qd_ref[0, 0], qd_ref[1, 0]]),
-        dt=0.001,
-        disturbance="none",
-        amplitude=0.0,
-        frequency=1.0,
     )
     inputs.update(changes)
     return inputs
@@ -172,16 +169,17 @@ def _core_inputs(n: int = 20, **changes: Any) -> dict[str, Any]:
 @pytest.mark.parametrize("controller", ["csmc", "ftsmc", "afoftsmc"])
 @pytest.mark.parametrize("plant", ["continuous", "discrete"])
 def test_core_simulate_shapes_and_dtypes(controller: str, plant: str) -> None:
-    inputs = _core_inputs(controller=controller, plant=plant)
-    out = _core.simulate(**inputs)
+    inputs = _job_inputs(controller=controller, plant=plant)
+    out = _core.simulate(_core.Job(**inputs))
     assert set(out) == set(KEYS)
     assert out["t"].shape == (20,)
     np.testing.assert_allclose(out["t"], np.arange(20) * 0.001, rtol=0, atol=1e-15)
     for key in SERIES:
         assert out[key].shape == (2, 20), key
         assert out[key].dtype == np.float64 and out[key].flags.c_contiguous, key
-    np.testing.assert_array_equal(out["q_ref"], inputs["q_ref"][:, :20])
-    np.testing.assert_array_equal(out["q"][:, 0], inputs["x0"][:2])
+    ref = inputs["reference"]
+    np.testing.assert_array_equal(out["q_ref"], ref.q[:, :20])
+    np.testing.assert_array_equal(out["q"][:, 0], ref.q[:, 0])
 
 
 @pytest.mark.parametrize(
@@ -193,16 +191,42 @@ def test_core_simulate_shapes_and_dtypes(controller: str, plant: str) -> None:
         ({"controller": "pid"}, "unknown controller"),
         ({"plant": "rk4"}, "unknown plant"),
         ({"substeps": 0}, "substeps"),
-        ({"dt": -0.001}, "dt"),
+        ({"substeps": 2.0}, "non-negative integer"),
         ({"disturbance": "step"}, "unknown disturbance"),
-        ({"q_ref": np.zeros((2, 20))}, r"shape \(2, N\+1\)"),
-        ({"x0": np.zeros(3)}, "x0"),
-        ({"x0": np.array([np.nan, 0.0, 0.0, 0.0])}, "x0"),
+        ({"initial_error": [0.0, 0.0, 0.0]}, "initial_error"),
+        ({"initial_error": [np.nan, 0.0, 0.0, 0.0]}, "x0"),
+        ({"amplitude": 1 + 2j}, "real number"),
+        ({"max_torque": [100.0, -1.0]}, "max_torque"),
     ],
 )
-def test_core_simulate_config_errors(changes: dict[str, Any], message: str) -> None:
+def test_core_job_config_errors(changes: dict[str, Any], message: str) -> None:
     with pytest.raises(_core.ConfigError, match=message):
-        _core.simulate(**_core_inputs(**changes))
+        _core.Job(**_job_inputs(**changes))
+
+
+@pytest.mark.parametrize(
+    ("make", "message"),
+    [
+        (
+            lambda: _core.Reference(np.zeros((2, 20)), np.zeros((2, 21)), 0.001),
+            r"shape \(2, N\+1\)",
+        ),
+        (lambda: _core.Reference(np.zeros((2, 1)), np.zeros((2, 1)), 0.001), "N >= 1"),
+        (lambda: _core.Reference(np.zeros((2, 5)), np.zeros((2, 5)), -0.001), "dt"),
+        (lambda: _core.Reference(np.zeros((2, 5)), np.zeros((2, 5)), True), "real number"),
+    ],
+)
+def test_core_reference_errors(make: Any, message: str) -> None:
+    with pytest.raises(_core.ConfigError, match=message):
+        make()
+
+
+def test_non_finite_reference_is_refused_by_the_job() -> None:
+    q = np.zeros((2, 5))
+    q[1, 3] = np.inf
+    ref = _core.Reference(q, np.zeros((2, 5)), 0.001)
+    with pytest.raises(_core.ConfigError, match="reference"):
+        _core.Job(reference=ref, leg=_core.LegParams.winter(), controller="csmc")
 
 
 def test_absurd_gains_raise_divergence_with_partial_results() -> None:

@@ -1,4 +1,4 @@
-"""Ctrl-C is answered inside a single long run, not only between runs."""
+"""Ctrl-C is answered inside a single long run, within half a second, whatever a step costs."""
 
 from __future__ import annotations
 
@@ -10,22 +10,45 @@ import time
 import pytest
 
 from exoctl import Scenario, _core
-from exoctl.simulation import _core_kwargs
+from exoctl.simulation import job_for
+
+pytestmark = pytest.mark.skipif(not hasattr(signal, "SIGINT"), reason="needs SIGINT")
 
 
-@pytest.mark.skipif(not hasattr(signal, "SIGINT"), reason="needs SIGINT")
-def test_keyboard_interrupt_stops_a_long_core_run() -> None:
-    # 10^6 steps: far longer than the 0.05 s after which SIGINT arrives (the plant alone
-    # costs ~0.1 µs per step). If the run ended before the signal, `out` would be set and
-    # the late KeyboardInterrupt would land in the sleep below; it must come from inside.
-    kwargs = _core_kwargs(Scenario.paper().replace(controller="csmc", duration=1000.0))
+def _latency_of_sigint(job: _core.Job, after: float) -> float:
+    """Seconds from SIGINT (sent `after` s into the run) to the KeyboardInterrupt."""
+    sent: list[float] = []
+
+    def interrupt() -> None:
+        sent.append(time.monotonic())
+        os.kill(os.getpid(), signal.SIGINT)
+
+    timer = threading.Timer(after, interrupt)
     out = None
-    timer = threading.Timer(0.05, os.kill, args=(os.getpid(), signal.SIGINT))
     timer.start()
     try:
         with pytest.raises(KeyboardInterrupt):
-            out = _core.simulate(**kwargs)
-            time.sleep(5.0)
+            out = _core.simulate(job)
+            time.sleep(30.0)  # a late signal would land here: `out` would be set
     finally:
         timer.cancel()
-    assert out is None
+    assert out is None, "the run ended before the signal"
+    return time.monotonic() - sent[0]
+
+
+def test_keyboard_interrupt_stops_a_long_cheap_run() -> None:
+    # 10^6 cheap steps (~0.3 µs each): the check must not wait for a fixed step count.
+    job = job_for(Scenario.paper().replace(controller="csmc", duration=1000.0))
+    assert _latency_of_sigint(job, 0.05) < 0.5
+
+
+def test_keyboard_interrupt_stops_the_costliest_steps_allowed() -> None:
+    # The largest memory (exact kernel: two 10^7-sample dot products a step) and the
+    # largest substep count: steps of tens of milliseconds; the answer still comes within
+    # 0.5 s (the target of the seam issue; today about two steps plus 20 ms of polling).
+    sc = Scenario.paper().replace(
+        duration=100.0,
+        substeps=_core.MAX_SUBSTEPS,
+        params={"memory": _core.MAX_MEMORY},
+    )
+    assert _latency_of_sigint(job_for(sc), 1.5) < 0.5

@@ -66,10 +66,11 @@ def test_limits_round_trip_through_toml() -> None:
 @pytest.mark.parametrize(
     ("kwargs", "message"),
     [
-        ({"max_torque": (0.0, 10.0)}, "LimitsSpec.max_torque"),
+        ({"max_torque": (0.0, 10.0)}, r"LimitsSpec: invalid parameter `max_torque` = 0"),
         ({"max_rate": (1.0,)}, "LimitsSpec.max_rate"),
         ({"joint_min": (0.0, 0.0)}, "together"),
-        ({"joint_min": (0.0, 0.0), "joint_max": (1.0, -1.0)}, "below joint_max"),
+        ({"joint_min": (0.0, 0.0), "joint_max": (1.0, -1.0)}, "joint_max > joint_min"),
+        ({"max_rate": (float("nan"), 1.0)}, r"LimitsSpec.max_rate\[0\] must be a number"),
     ],
 )
 def test_bad_limits_raise_config_error(kwargs: dict[str, object], message: str) -> None:
@@ -78,22 +79,16 @@ def test_bad_limits_raise_config_error(kwargs: dict[str, object], message: str) 
 
 
 def test_core_rejects_half_a_joint_range() -> None:
-    sc = Scenario.paper().replace(duration=0.01)
-    q = np.zeros((2, 11))
+    ref = exoctl.job_for(Scenario.paper().replace(duration=0.01)).reference
     with pytest.raises(exoctl.ConfigError, match="together"):
-        exoctl._core.simulate(
-            leg=sc.leg.build(),
-            true_leg=sc.leg.build(),
-            controller="csmc",
-            params={},
-            plant="discrete",
-            substeps=1,
-            q_ref=q,
-            qd_ref=q,
-            x0=np.zeros(4),
-            dt=0.001,
-            disturbance="none",
-            amplitude=0.0,
-            frequency=0.0,
-            joint_min=[0.0, 0.0],
+        exoctl._core.Job(
+            reference=ref, leg=exoctl.LegParams.winter(), controller="csmc", joint_min=[0, 0]
         )
+    with pytest.raises(exoctl.ConfigError, match="together"):
+        exoctl._core.check_limits(joint_max=[1.0, 1.0])
+
+
+def test_infinite_limits_mean_no_limit_at_that_joint() -> None:
+    sc = Scenario.paper().replace(duration=0.2)
+    off = exoctl.simulate(sc.replace(limits=LimitsSpec(max_torque=(float("inf"), float("inf")))))
+    assert np.array_equal(off.tau, exoctl.simulate(sc).tau)

@@ -19,8 +19,8 @@ import numpy as np
 import pytest
 
 import exoctl
-from exoctl import opensim_plant
-from exoctl.opensim_plant import OpenSimNotInstalledError, OpenSimPlant
+from exoctl.plants import opensim as opensim_plant
+from exoctl.plants.opensim import OpenSimNotInstalledError, OpenSimPlant
 from exoctl.scenario import LegSpec, Scenario
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "scripts"))
@@ -67,16 +67,6 @@ def test_open_loop_helper_is_the_builtin_plant() -> None:
     assert x[2:].tobytes() == res.qd.tobytes()
 
 
-@pytest.mark.parametrize("kind", ["paper", "sin_time", "none"])
-def test_disturbance_series_matches_the_core(kind: str) -> None:
-    sc = Scenario.paper().replace(
-        duration=0.2,
-        disturbance=exoctl.DisturbanceSpec(kind=kind, amplitude=3.0, frequency=2.5),
-    )
-    ours = np.array(opensim_plant.disturbance_series(sc)).T
-    assert np.abs(ours - exoctl.simulate(sc).disturbance).max() <= 1e-15
-
-
 # --------------------------------------------------------------------------- opensim-leg
 
 
@@ -84,7 +74,7 @@ def test_disturbance_series_matches_the_core(kind: str) -> None:
 def test_zero_torque_swing_matches_the_builtin_plant() -> None:
     # Released from 30 deg hip flexion, no torque, 1 s: OpenSim (RK-Merson, accuracy 1e-10)
     # against the built-in RK4 plant.
-    leg = exoctl.Leg.winter()
+    leg = exoctl.LegParams.winter()
     x0 = (math.radians(30.0), 0.0, 0.0, 0.0)
     n = 1000
     plant = OpenSimPlant.leg(leg)
@@ -123,7 +113,7 @@ def test_closed_loop_paper_run_matches_the_builtin_plant(controller: str) -> Non
 def test_leg_model_maps_leg_params_exactly() -> None:
     import opensim
 
-    leg = exoctl.Leg.winter().with_exo(thigh_mass=2.0, thigh_com=0.1, shank_mass=1.0)
+    leg = exoctl.LegParams.winter().with_exo(thigh_mass=2.0, thigh_com=0.1, shank_mass=1.0)
     model = opensim_plant.build_leg_model(leg)
     model.initSystem()
     bodies = model.getBodySet()
@@ -143,23 +133,49 @@ def test_leg_model_maps_leg_params_exactly() -> None:
 
 
 @needs_opensim
-def test_plant_errors_and_divergence() -> None:
+def test_plant_errors() -> None:
     import opensim
 
     with pytest.raises(exoctl.ConfigError, match="no coordinate 'hip_flexion_r'"):
         OpenSimPlant(opensim.Model(), dt=0.001, accuracy=1e-8)
-    leg = exoctl.Leg.winter()
-    plant = OpenSimPlant.leg(leg)
+    plant = OpenSimPlant.leg(exoctl.LegParams.winter())
     with pytest.raises(RuntimeError, match="reset"):
         plant.step((0.0, 0.0))
     plant.reset((0.1, -0.2, 0.0, 0.0))
-    ref = [(0.1, -0.2, 0.0, 0.0)] * 11
-    ref[6] = (math.nan, -0.2, 0.0, 0.0)  # the controller looks one step ahead: step 5
-    with pytest.raises(exoctl.DivergenceError) as err:
-        plant.run(exoctl.Controller("csmc", leg=leg), ref, [(0.0, 0.0)] * 10)
-    assert err.value.step == 5 and err.value.t == pytest.approx(0.005)
-    partial = exoctl.Result.from_arrays(Scenario.paper(), err.value.partial)
-    assert partial.q.shape == (2, 5) and np.all(np.isfinite(partial.tau))
+    assert plant.step((0.0, 0.0)) == plant.state()
+
+
+# --------------------------------------------------------------------------- one runner
+
+
+@needs_opensim
+def test_torque_limits_hold_on_the_opensim_plant() -> None:
+    # Today's AFOFTSMC asks 530 / 243 N·m at the first step; the motors give at most
+    # 100 / 60, at every step, on OpenSim as on the built-in plant.
+    limits = exoctl.LimitsSpec(max_torque=(100.0, 60.0))
+    sc = Scenario.paper().replace(duration=0.5, limits=limits)
+    ours = exoctl.simulate(sc.replace(plant="opensim-leg"))
+    assert np.all(np.abs(ours.tau[0]) <= 100.0) and np.all(np.abs(ours.tau[1]) <= 60.0)
+    assert np.abs(ours.tau[0]).max() == 100.0  # the limit is active, not merely unreached
+    builtin = exoctl.simulate(sc)
+    assert np.abs(ours.q - builtin.q).max() < 1e-6
+
+
+@needs_opensim
+def test_joint_range_stop_fires_on_opensim_as_on_the_builtin_plant() -> None:
+    # FTSMC's literal law (51) runs away; the exoskeleton's joint range stops it safely.
+    sc = Scenario.paper().replace(
+        controller="ftsmc", params={"law": "literal"}, limits=exoctl.LimitsSpec.exoskeleton()
+    )
+    with pytest.raises(exoctl.JointLimitError) as builtin:
+        exoctl.simulate(sc)
+    with pytest.raises(exoctl.JointLimitError) as ours:
+        exoctl.simulate(sc.replace(plant="opensim-leg"))
+    assert abs(ours.value.step - builtin.value.step) <= 1
+    assert ours.value.joint == builtin.value.joint
+    partial = exoctl.Result.from_arrays(sc, ours.value.partial)
+    assert partial.n_steps == ours.value.step
+    assert np.all(np.abs(partial.tau) <= 100.0)
 
 
 # --------------------------------------------------------------------------- timing check
@@ -168,17 +184,18 @@ def test_plant_errors_and_divergence() -> None:
 class _LatePlant(OpenSimPlant):
     """A broken loop: integrates first and sets the torque after, so it acts one step late."""
 
-    def step(self, tau: Sequence[float]) -> None:
+    def step(self, tau: Sequence[float]) -> tuple[float, float, float, float]:
         self.k += 1
         self._manager.integrate(self.k * self.dt)
         st = self._manager.getState()
         self._motors[0].setOverrideActuation(st, float(tau[0]))
         self._motors[1].setOverrideActuation(st, float(tau[1]))
+        return self.state()
 
 
 @needs_opensim
 def test_timing_check_proves_the_torque_acts_during_its_step() -> None:
-    leg = exoctl.Leg.winter()
+    leg = exoctl.LegParams.winter()
     plant = OpenSimPlant.leg(leg)
     plant.reset((0.2, -0.3, 0.5, -0.4))
     check = plant.check_timing(leg)
@@ -193,16 +210,19 @@ def test_timing_check_proves_the_torque_acts_during_its_step() -> None:
 
 @needs_opensim
 def test_timing_check_catches_a_torque_one_step_late() -> None:
-    leg = exoctl.Leg.winter()
+    leg = exoctl.LegParams.winter()
     late = _LatePlant(opensim_plant.build_leg_model(leg), dt=0.001, accuracy=1e-10)
     late.reset((0.2, -0.3, 0.0, 0.0))
     check = late.check_timing(leg)
     assert not check.ok
     assert np.abs(check.dqd).max() < 1e-12
-    # The co-simulation runs the check first and refuses to run a late loop.
+    # A plant that knows the controller's leg checks itself at every reset, and the run
+    # refuses a late loop: the plant error's cause is the failed check.
+    late.nominal = leg
     sc = Scenario.paper().replace(plant="opensim-leg", duration=0.01)
-    with pytest.raises(exoctl.ExoError, match="timing self-check failed"):
-        opensim_plant.simulate_opensim(sc, plant=late)
+    with pytest.raises(exoctl.PlantError, match="timing self-check failed") as info:
+        exoctl.simulate(sc, plant=late)
+    assert info.value.step == 0 and isinstance(info.value.__cause__, exoctl.ExoError)
 
 
 # --------------------------------------------------------------------------- subject01
@@ -427,9 +447,8 @@ def _script(*args: str) -> str:
 @needs_opensim
 def test_bench_script_splits_the_step() -> None:
     out = _script("bench_opensim.py", "--plant", "opensim-leg", "--leg-duration", "0.2")
-    for part in ("read", "controller", "write", "integrate", "bookkeeping"):
-        assert f"  {part} " in out
-    assert "exoctl share (controller + bookkeeping):" in out
+    assert "  OpenSim step " in out and "  exoctl (runner + boundary) " in out
+    assert "exoctl share:" in out
 
 
 @needs_opensim

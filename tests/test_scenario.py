@@ -61,15 +61,15 @@ def test_paper_scenario_names_the_section_4_setup() -> None:
 
 
 def test_paper_leg_is_winters_table_for_the_subject() -> None:
-    assert Scenario.paper().leg.build().to_dict() == exoctl.Leg.winter(72.6, 1.814).to_dict()
+    assert Scenario.paper().leg.build().to_dict() == exoctl.LegParams.winter(72.6, 1.814).to_dict()
 
 
 def test_leg_spec_builds_explicit_and_exo_legs() -> None:
     leg = LegSpec(params=EXPLICIT).build()
-    assert leg.to_dict() == exoctl.Leg(**EXPLICIT.to_dict()).to_dict()
+    assert leg.to_dict() == exoctl.LegParams(**EXPLICIT.to_dict()).to_dict()
     links = ExoLinks(2.0, 0.2, 0.05, 1.0, 0.15, 0.02)
     with_exo = LegSpec(params=EXPLICIT, exo=links).build()
-    assert with_exo.to_dict() == leg.with_exo(**links.to_dict()).to_dict()
+    assert with_exo.to_dict() == leg.with_exo(**dataclasses.asdict(links)).to_dict()
     assert with_exo.m1 == pytest.approx(EXPLICIT.m1 + 2.0)
 
 
@@ -106,7 +106,10 @@ def test_replace_returns_a_validated_copy() -> None:
     other = base.replace(controller="csmc", duration=1.0)
     assert (other.controller, other.duration, other.n_steps) == ("csmc", 1.0, 1000)
     assert base.controller == "afoftsmc"  # unchanged
-    with pytest.raises(ConfigError, match=r"Scenario\.dt must be > 0"):
+    with pytest.raises(
+        ConfigError,
+        match=r"Scenario: invalid parameter `dt` = -0.001: expected a finite number > 0",
+    ):
         base.replace(dt=-0.001)
     with pytest.raises(TypeError, match="Scenario has no field 'gains'"):
         base.replace(gains=1)
@@ -123,15 +126,19 @@ def test_replace_returns_a_validated_copy() -> None:
         ({"controller": "pid"}, r"Scenario.controller must be one of 'afoftsmc', 'csmc', 'ftsmc'"),
         (
             {"plant": "rk4"},
-            r"Scenario.plant must be one of 'continuous', 'discrete', 'opensim-leg', "
-            r"'opensim-human', got 'rk4'",
+            r"Scenario.plant: unknown plant 'rk4': expected one of 'continuous', 'discrete', "
+            r"'opensim-leg', 'opensim-human'",
         ),
         ({"substeps": 0}, r"Scenario.substeps must be >= 1, got 0"),
         ({"substeps": 2.0}, r"Scenario.substeps must be an integer, got 2.0 \(float\)"),
-        ({"dt": 0.0}, r"Scenario.dt must be > 0, got 0.0"),
+        ({"dt": 0.0}, r"Scenario: invalid parameter `dt` = 0: expected a finite number > 0"),
         ({"dt": float("nan")}, r"Scenario.dt must be finite"),
         ({"duration": True}, r"Scenario.duration must be a number, got True \(bool\)"),
-        ({"duration": 0.0025}, r"Scenario.duration \(0.0025 s\) must be a whole, positive number"),
+        (
+            {"duration": 0.0025},
+            r"Scenario: invalid parameter `duration` = 0.0025: expected a whole, positive "
+            r"number of steps",
+        ),
         ({"initial_error": (0.0, 0.1)}, r"Scenario.initial_error must have 4 elements, got 2"),
         ({"initial_error": "0000"}, r"Scenario.initial_error must be a sequence of 4 numbers"),
         ({"initial_error": (0, "x", 0, 0)}, r"Scenario.initial_error\[1\] must be a number"),
@@ -158,16 +165,22 @@ def test_scenario_validation_names_the_field(changes: dict[str, object], message
 @pytest.mark.parametrize(
     ("make", "message"),
     [
-        (lambda: LegSpec(body_mass=-1.0), r"LegSpec.body_mass must be > 0, got -1.0"),
-        (lambda: LegSpec(height=0), r"LegSpec.height must be > 0"),
+        (
+            lambda: LegSpec(body_mass=-1.0),
+            r"LegSpec: invalid parameter `body_mass` = -1: expected a finite number > 0",
+        ),
+        (lambda: LegSpec(height=0), r"LegSpec: invalid parameter `height` = 0"),
         (lambda: LegSpec(body_mass=70.0, params=EXPLICIT), r"either body_mass/height .* not both"),
         (lambda: LegSpec(params={"m1": 1}), r"LegSpec.params must be a LegParams, got dict"),  # type: ignore[arg-type]
-        (lambda: LegSpec(exo=(1, 2)), r"LegSpec.exo must be an ExoLinks, got tuple"),  # type: ignore[arg-type]
-        (lambda: dataclasses.replace(EXPLICIT, m1=-8.0), r"LegParams.m1 must be > 0, got -8.0"),
-        (lambda: dataclasses.replace(EXPLICIT, g=-9.81), r"LegParams.g must be >= 0"),
+        (lambda: LegSpec(exo=(1, 2)), r"LegSpec.exo must be a ExoLinks, got tuple"),  # type: ignore[arg-type]
+        (lambda: LegParams(**{**EXPLICIT.to_dict(), "m1": -8.0}), r"invalid parameter `m1` = -8"),
+        (lambda: LegParams(**{**EXPLICIT.to_dict(), "g": -9.81}), r"invalid parameter `g` = -9.81"),
         # Checked by the core when the leg is built: COM beyond the segment end.
-        (lambda: LegSpec(params=dataclasses.replace(EXPLICIT, lc1=0.5)), r"LegSpec: .*lc1"),
-        (lambda: ExoLinks(thigh_mass=-1.0), r"ExoLinks.thigh_mass must be >= 0"),
+        (lambda: LegParams(**{**EXPLICIT.to_dict(), "lc1": 0.5}), r"lc1"),
+        (
+            lambda: LegSpec(exo=ExoLinks(thigh_mass=-1.0)),
+            r"LegSpec: invalid parameter `thigh_mass` = -1",
+        ),
         (lambda: LegSpec(exo=ExoLinks(shank_mass=1.0, shank_com=2.0)), r"LegSpec: .*shank_com"),
         (lambda: ReferenceSpec(harmonics=0), r"ReferenceSpec.harmonics must be >= 1, got 0"),
         (lambda: ReferenceSpec(path=""), r"ReferenceSpec.path must be a non-empty string"),
@@ -175,7 +188,10 @@ def test_scenario_validation_names_the_field(changes: dict[str, object], message
         (lambda: ReferenceSpec(window=(1.0,)), r"ReferenceSpec.window must have 2 elements"),  # type: ignore[arg-type]
         (lambda: ReferenceSpec(closed=1), r"ReferenceSpec.closed must be true or false"),  # type: ignore[arg-type]
         (lambda: DisturbanceSpec(kind="step"), r"DisturbanceSpec.kind must be one of 'none'"),
-        (lambda: DisturbanceSpec(amplitude=-5.0), r"DisturbanceSpec.amplitude must be >= 0"),
+        (
+            lambda: DisturbanceSpec(amplitude=-5.0),
+            r"DisturbanceSpec: invalid parameter `amplitude` = -5: expected a finite number >= 0",
+        ),
         (lambda: DisturbanceSpec(frequency=float("inf")), r"DisturbanceSpec.frequency must be"),
     ],
 )
@@ -248,11 +264,14 @@ def test_malformed_toml_gives_file_and_line(tmp_path: Path) -> None:
 @pytest.mark.parametrize(
     ("text", "message"),
     [
-        ("speed = 1.0\n", r"run\.toml: unknown key 'speed' \(allowed: controller, plant,"),
+        ("speed = 1.0\n", r"run\.toml: unknown key 'speed' \(allowed: controller, params, leg,"),
         ("[leg]\nbodymass = 70.0\n", r"run\.toml: \[leg\] unknown key 'bodymass'"),
         ("[leg.params]\nm1 = 1.0\n", r"run\.toml: \[leg.params\] missing key 'm2'"),
         ("[leg.exo]\nmass = 1.0\n", r"run\.toml: \[leg.exo\] unknown key 'mass'"),
-        ("[true_leg]\nheight = -1.8\n", r"run\.toml: \[true_leg\] LegSpec.height must be > 0"),
+        (
+            "[true_leg]\nheight = -1.8\n",
+            r"run\.toml: \[true_leg\] LegSpec: invalid parameter `height` = -1.8",
+        ),
         ("[reference]\nharmonic = 3\n", r"run\.toml: \[reference\] unknown key 'harmonic'"),
         ("[disturbance]\nkind = 5\n", r"run\.toml: \[disturbance\] DisturbanceSpec.kind must be"),
         ("[params]\ngamma = 1.0\n", r"run\.toml: Scenario.params: 'gamma' is not a parameter"),

@@ -25,6 +25,6 @@ def test_bad_beta(beta: object, message: str) -> None:
 
 def test_ill_conditioned_leg_is_refused() -> None:
     with pytest.raises(exoctl.ConfigError, match="ill-conditioned mass matrix"):
-        exoctl.Leg(7.0, 1e-9, 0.4, 0.4, 0.2, 0.2, 0.1, 1e-12)
+        exoctl.LegParams(7.0, 1e-9, 0.4, 0.4, 0.2, 0.2, 0.1, 1e-12)
     # A human leg is far from the bound.
-    assert exoctl.Leg.winter() is not None
+    assert exoctl.LegParams.winter() is not None

@@ -161,7 +161,9 @@ fn scenario(c: &mut Criterion) {
         b.iter(|| {
             for job in &jobs {
                 let mut trace = Trace::new(3000).unwrap();
-                black_box(job).run(&mut trace, RunOptions::default()).unwrap();
+                black_box(job)
+                    .run(&mut trace, RunOptions::default())
+                    .unwrap();
                 black_box(&trace);
             }
         })

@@ -17,28 +17,29 @@ Examples
 
 from __future__ import annotations
 
-from exoctl import metrics, reference
+from exoctl import metrics, plants, reference
 from exoctl._core import (
     ConfigError,
     Controller,
     DivergenceError,
     ExoError,
     JointLimitError,
-    Leg,
+    LegParams,
+    PlantError,
     __version__,
     controller_defaults,
 )
 from exoctl.scenario import (
     DisturbanceSpec,
     ExoLinks,
-    LegParams,
+    LegScale,
     LegSpec,
     LimitsSpec,
     Params,
     ReferenceSpec,
     Scenario,
 )
-from exoctl.simulation import Result, simulate, simulate_batch
+from exoctl.simulation import Result, job_for, simulate, simulate_batch
 
 __all__ = [
     "ConfigError",
@@ -48,17 +49,20 @@ __all__ = [
     "ExoError",
     "ExoLinks",
     "JointLimitError",
-    "Leg",
     "LegParams",
+    "LegScale",
     "LegSpec",
     "LimitsSpec",
     "Params",
+    "PlantError",
     "ReferenceSpec",
     "Result",
     "Scenario",
     "__version__",
     "controller_defaults",
+    "job_for",
     "metrics",
+    "plants",
     "reference",
     "simulate",
     "simulate_batch",

@@ -3,23 +3,35 @@
 Hand-written stub; checked with ``python -m mypy.stubtest exoctl._core``.
 """
 
-from collections.abc import Sequence
-from typing import Any, final
+from collections.abc import Mapping, Sequence
+from typing import Any, Protocol, final
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 __all__ = [
+    "CONTROLLERS",
     "DEFAULT_SUBSTEPS",
+    "DISTURBANCES",
+    "MAX_MEMORY",
+    "MAX_STEPS",
+    "MAX_SUBSTEPS",
+    "PLANTS",
     "ConfigError",
     "Controller",
     "DivergenceError",
     "ExoError",
+    "Job",
     "JointLimitError",
-    "Leg",
+    "LegParams",
+    "PlantError",
+    "Reference",
     "__version__",
     "batch_threads",
     "check_controller",
+    "check_disturbance",
+    "check_limits",
+    "check_plant",
     "controller_defaults",
     "disturbance_series",
     "exoskeleton_limits",
@@ -27,10 +39,24 @@ __all__ = [
     "simulate",
     "simulate_batch",
     "step_latencies",
+    "steps_for",
 ]
 
 __version__: str
+#: RK4 substeps per period of the default continuous plant.
 DEFAULT_SUBSTEPS: int
+#: The largest substep count a plant accepts.
+MAX_SUBSTEPS: int
+#: The most control steps one run may have.
+MAX_STEPS: int
+#: The longest AFOFTSMC fractional memory, samples.
+MAX_MEMORY: int
+#: Controller names, in the order of the paper's Table 1.
+CONTROLLERS: list[str]
+#: The core's plant names.
+PLANTS: list[str]
+#: Disturbance kinds.
+DISTURBANCES: list[str]
 
 _Array = NDArray[np.float64]
 _ParamValue = float | list[float] | int | str
@@ -57,8 +83,15 @@ class JointLimitError(ExoError):
     q: float
     partial: dict[str, _Array]
 
+class PlantError(ExoError):
+    """A plant object raised: the run stopped at that step (the exception is the cause)."""
+
+    step: int
+    t: float
+    partial: dict[str, _Array]
+
 @final
-class Leg:
+class LegParams:
     """Two-link swing leg (thigh, shank + foot), SI units, inertias about each COM."""
 
     def __new__(
@@ -72,9 +105,9 @@ class Leg:
         i1: float,
         i2: float,
         g: float = 9.81,
-    ) -> Leg: ...
+    ) -> LegParams: ...
     @staticmethod
-    def winter(body_mass: float = 72.6, height: float = 1.814) -> Leg: ...
+    def winter(body_mass: float = 72.6, height: float = 1.814) -> LegParams: ...
     def with_exo(
         self,
         thigh_mass: float = 0.0,
@@ -83,7 +116,10 @@ class Leg:
         shank_mass: float = 0.0,
         shank_com: float = 0.0,
         shank_inertia: float = 0.0,
-    ) -> Leg: ...
+    ) -> LegParams: ...
+    def scaled(self, mass: float = 1.0, length: float = 1.0, inertia: float = 1.0) -> LegParams: ...
+    def __hash__(self) -> int: ...
+    def __reduce__(self) -> tuple[type[LegParams], tuple[float, ...]]: ...
     @property
     def m1(self) -> float: ...
     @property
@@ -117,7 +153,7 @@ class Controller:
         cls,
         name: str,
         params: dict[str, _ParamValue] | None = None,
-        leg: Leg | None = None,
+        leg: LegParams | None = None,
         dt: float = 0.001,
     ) -> Controller: ...
     def step(
@@ -129,7 +165,7 @@ class Controller:
     @property
     def dt(self) -> float: ...
     @property
-    def leg(self) -> Leg: ...
+    def leg(self) -> LegParams: ...
     @property
     def params(self) -> dict[str, _ParamValue]: ...
 
@@ -151,7 +187,7 @@ def disturbance_series(
 def exoskeleton_limits() -> dict[str, list[float]]: ...
 def integrate(
     *,
-    leg: Leg,
+    leg: LegParams,
     x0: Sequence[float],
     tau: _Array,
     dt: float,
@@ -159,36 +195,94 @@ def integrate(
     substeps: int = 2,
 ) -> dict[str, _Array]: ...
 def check_controller(
-    name: str, params: dict[str, _ParamValue] | None, dt: float = 0.001
-) -> None: ...
-def simulate(
-    *,
-    leg: Leg,
-    true_leg: Leg,
-    controller: str,
-    params: dict[str, _ParamValue],
-    plant: str,
-    substeps: int,
-    q_ref: _Array,
-    qd_ref: _Array,
-    x0: _Array,
-    dt: float,
-    disturbance: str,
-    amplitude: float,
-    frequency: float,
+    name: str, params: Mapping[str, _ParamValue] | None, dt: float = 0.001
+) -> None:
+    """Check `params` for controller `name` at period `dt` (ConfigError if invalid)."""
+
+def check_plant(name: str, substeps: int = 2) -> None:
+    """Check a core plant name and substep count (ConfigError if invalid)."""
+
+def check_disturbance(kind: str, amplitude: float, frequency: float) -> None:
+    """Check a disturbance (ConfigError if invalid)."""
+
+def check_limits(
     max_torque: Sequence[float] | None = None,
     max_rate: Sequence[float] | None = None,
     joint_min: Sequence[float] | None = None,
     joint_max: Sequence[float] | None = None,
-) -> dict[str, _Array]: ...
-def simulate_batch(jobs: list[dict[str, Any]]) -> list[dict[str, _Array] | ExoError]:
-    """Run every job (one dict of ``simulate``'s keyword arguments each) on every core.
+) -> None:
+    """Check safety limits (ConfigError if invalid; ``inf`` is no limit at that joint)."""
 
-    The GIL is released while the runs compute. Returns, in input order, each run's
-    result dict or, for a failed run, the exception ``simulate`` would raise (not raised).
-    """
+def steps_for(dt: float, duration: float) -> int:
+    """Steps of a run: ``duration / dt``, a whole number in ``1 ..= MAX_STEPS``."""
 
-def step_latencies(job: dict[str, Any], repeats: int = 1) -> _Array:
+@final
+class Reference:
+    """Reference samples ``x_d(k)`` at ``t_k = k dt``, ``k = 0..N``, shared by jobs."""
+
+    def __new__(cls, q: ArrayLike, qd: ArrayLike, dt: float) -> Reference: ...
+    @property
+    def q(self) -> _Array: ...
+    @property
+    def qd(self) -> _Array: ...
+    @property
+    def dt(self) -> float: ...
+    @property
+    def steps(self) -> int: ...
+
+@final
+class Job:
+    """One run's inputs, validated by the core when built; run with ``simulate``."""
+
+    def __new__(
+        cls,
+        *,
+        reference: Reference,
+        leg: LegParams,
+        controller: str,
+        params: Mapping[str, _ParamValue] | None = None,
+        true_leg: LegParams | None = None,
+        plant: str | None = "continuous",
+        substeps: int = 2,
+        initial_error: Sequence[float] | None = None,
+        disturbance: str = "none",
+        amplitude: float = 0.0,
+        frequency: float = 0.0,
+        max_torque: Sequence[float] | None = None,
+        max_rate: Sequence[float] | None = None,
+        joint_min: Sequence[float] | None = None,
+        joint_max: Sequence[float] | None = None,
+    ) -> Job: ...
+    @property
+    def reference(self) -> Reference: ...
+    @property
+    def controller(self) -> str: ...
+    @property
+    def params(self) -> dict[str, _ParamValue]: ...
+    @property
+    def plant(self) -> str | None: ...
+    @property
+    def steps(self) -> int: ...
+    @property
+    def dt(self) -> float: ...
+    @property
+    def x0(self) -> tuple[float, float, float, float]: ...
+    @property
+    def leg(self) -> LegParams: ...
+    @property
+    def true_leg(self) -> LegParams: ...
+
+class _Plant(Protocol):
+    def reset(self, x0: _Array, /) -> object: ...
+    def step(self, tau: _Array, /) -> Any: ...
+
+def simulate(job: Job, *, plant: _Plant | None = None) -> dict[str, _Array]:
+    """Run `job` on its built-in plant (GIL released) or on the plant object `plant`."""
+
+def simulate_batch(jobs: Sequence[Job]) -> list[dict[str, _Array] | ExoError]:
+    """Run every job on every core; a failed run's exception in its slot (not raised)."""
+
+def step_latencies(job: Job, repeats: int = 1) -> _Array:
     """Wall time of each ``Controller::step`` of `job`'s closed loop, ns (Rust-side clock,
     its own cost subtracted), for `repeats` runs: shape ``(repeats * N,)``."""
 

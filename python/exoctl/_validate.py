@@ -62,6 +62,7 @@ def real(
     *,
     positive: bool = False,
     non_negative: bool = False,
+    finite: bool = True,
 ) -> float:
     """Check that `value` is a finite real number (not a bool) and return it as float.
 
@@ -73,6 +74,8 @@ def real(
         The value to check.
     positive, non_negative : bool
         Additionally require ``value > 0`` or ``value >= 0``.
+    finite : bool
+        Refuse infinities (NaN is always refused).
 
     Returns
     -------
@@ -86,8 +89,8 @@ def real(
     if isinstance(value, bool) or not isinstance(value, numbers.Real):
         raise config_error(f"{name} must be a number, got {_describe(value)}")
     x = float(value)
-    if not math.isfinite(x):
-        raise config_error(f"{name} must be finite, got {x!r}")
+    if math.isnan(x) or (finite and not math.isfinite(x)):
+        raise config_error(f"{name} must be {'finite' if finite else 'a number'}, got {x!r}")
     if positive and not x > 0.0:
         raise config_error(f"{name} must be > 0, got {x!r}")
     if non_negative and not x >= 0.0:
@@ -164,7 +167,7 @@ def real_vector(name: str, value: Any, length: int, **kwargs: bool) -> tuple[flo
     length : int
         Required number of elements.
     **kwargs : bool
-        ``positive`` / ``non_negative`` as in :func:`real`, applied to every element.
+        ``positive`` / ``non_negative`` / ``finite`` as in :func:`real`, for every element.
 
     Returns
     -------

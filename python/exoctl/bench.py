@@ -30,7 +30,7 @@ import numpy as np
 
 from exoctl import __version__, _core
 from exoctl.scenario import CONTROLLERS, Scenario
-from exoctl.simulation import _core_kwargs, reference_trajectory, simulate_batch
+from exoctl.simulation import job_for, reference_trajectory, simulate_batch
 
 __all__ = ["Latency", "Report", "add_subparser", "command", "format_report", "measure"]
 
@@ -148,7 +148,7 @@ def measure(
     base = Scenario.paper()
     for name in controllers:
         sc = base.replace(controller=name)
-        report.step[name] = Latency.of(_core.step_latencies(_core_kwargs(sc), repeats))
+        report.step[name] = Latency.of(_core.step_latencies(job_for(sc), repeats))
         if calls > 0:
             report.python_step[name] = Latency.of(_python_step_laps(sc, calls))
         if runs > 0:

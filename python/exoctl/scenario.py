@@ -30,15 +30,17 @@ import dataclasses
 import numbers
 import os
 import tomllib
-from collections.abc import Callable, Iterator, Mapping, Sequence
+from collections.abc import Iterator, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import TYPE_CHECKING, Any, ClassVar, TypeVar
+from typing import Any
 
 import tomli_w
 
+from exoctl import _core, plants
 from exoctl import _validate as v
-from exoctl._core import DEFAULT_SUBSTEPS
+from exoctl._codec import from_table, prefixed, to_table
+from exoctl._core import DEFAULT_SUBSTEPS, LegParams
 from exoctl._validate import config_error
 from exoctl.reference import (
     DEFAULT_HARMONICS,
@@ -48,16 +50,13 @@ from exoctl.reference import (
     load,
 )
 
-if TYPE_CHECKING:
-    from exoctl._core import Leg
-
 __all__ = [
     "CONTROLLERS",
     "DISTURBANCES",
     "PLANTS",
     "DisturbanceSpec",
     "ExoLinks",
-    "LegParams",
+    "LegScale",
     "LegSpec",
     "LimitsSpec",
     "Params",
@@ -65,13 +64,12 @@ __all__ = [
     "Scenario",
 ]
 
-#: Controller names understood by the core, in the order of the paper's Table 1.
-CONTROLLERS = ("afoftsmc", "csmc", "ftsmc")
-#: Plant models: RK4 integration of the continuous dynamics, the paper's discrete model, or
-#: an OpenSim model in co-simulation (optional dependency; see :mod:`exoctl.opensim_plant`).
-PLANTS = ("continuous", "discrete", "opensim-leg", "opensim-human")
-#: Disturbance kinds; see :class:`DisturbanceSpec`.
-DISTURBANCES = ("none", "paper", "sin_time")
+#: Controller names (the core's list), in the order of the paper's Table 1.
+CONTROLLERS: tuple[str, ...] = tuple(_core.CONTROLLERS)
+#: Plant names (see :mod:`exoctl.plants`): the core's, then the OpenSim co-simulations.
+PLANTS: tuple[str, ...] = plants.names()
+#: Disturbance kinds (the core's list); see :class:`DisturbanceSpec`.
+DISTURBANCES: tuple[str, ...] = tuple(_core.DISTURBANCES)
 
 #: The paper's subject (Section 4): body mass in kg and height in m.
 PAPER_BODY_MASS = 72.6
@@ -83,37 +81,14 @@ PAPER_KNEE_INITIAL_ERROR = 0.0529
 ParamValue = float | int | str | tuple[float, ...]
 #: What :class:`Scenario` accepts for a parameter value (lists become tuples).
 ParamInput = float | int | str | Sequence[float]
-_T = TypeVar("_T")
 
 
-# --------------------------------------------------------------------------- helpers
-
-
-def _check_keys(table: Mapping[str, Any], allowed: tuple[str, ...], where: str) -> None:
-    unknown = [k for k in table if k not in allowed]
-    if unknown:
-        place = f"[{where}] " if where else ""
-        raise config_error(f"{place}unknown key {unknown[0]!r} (allowed: {', '.join(allowed)})")
-
-
-def _table(value: Any, where: str) -> Mapping[str, Any]:
-    if not isinstance(value, Mapping):
-        raise config_error(f"[{where}] must be a table, got {type(value).__name__}")
-    return value
-
-
-def _prefixed(prefix: str, build: Callable[[], _T]) -> _T:
-    """Run `build()`; re-raise a ConfigError with `prefix` in front of its message."""
-    from exoctl._core import ConfigError
-
+def _core_checked(prefix: str, check: Any, *args: Any) -> None:
+    """Run one of the core's ``check_*`` functions; its message gets `prefix`."""
     try:
-        return build()
-    except ConfigError as exc:
-        raise config_error(f"{prefix} {exc}") from None
-
-
-def _field_names(cls: type) -> tuple[str, ...]:
-    return tuple(f.name for f in dataclasses.fields(cls))
+        check(*args)
+    except _core.ConfigError as exc:
+        raise prefixed(prefix, exc) from None
 
 
 class Params(Mapping[str, ParamValue]):
@@ -152,85 +127,21 @@ class Params(Mapping[str, ParamValue]):
     def __repr__(self) -> str:
         return f"Params({self._data!r})"
 
+    def __reduce__(self) -> tuple[type[Params], tuple[dict[str, ParamValue]]]:
+        return (Params, (self._data,))
+
     def to_core(self) -> dict[str, float | int | str | list[float]]:
-        """Return a plain dict for ``exoctl._core.simulate`` (tuples become lists)."""
+        """Return a plain dict for ``exoctl._core.Job`` (tuples become lists)."""
         return {k: list(x) if isinstance(x, tuple) else x for k, x in self._data.items()}
 
 
 # --------------------------------------------------------------------------- legs
 
 
-@dataclass(frozen=True)
-class LegParams:
-    """Explicit physical parameters of the two-link leg (SI units).
-
-    Segment 1 is the thigh, segment 2 the shank with the foot lumped in; inertias are
-    about each segment's own centre of mass, about the sagittal axis.
-
-    Attributes
-    ----------
-    m1, m2 : float
-        Segment masses, kg.
-    l1, l2 : float
-        Segment lengths, m.
-    lc1, lc2 : float
-        Distance of each segment's COM from its proximal joint, m (``0 < lc <= l``).
-    i1, i2 : float
-        Moments of inertia about the COMs, kg·m².
-    g : float
-        Gravitational acceleration, m/s² (default 9.81).
-    """
-
-    m1: float
-    m2: float
-    l1: float
-    l2: float
-    lc1: float
-    lc2: float
-    i1: float
-    i2: float
-    g: float = 9.81
-
-    def __post_init__(self) -> None:
-        for name in ("m1", "m2", "l1", "l2", "lc1", "lc2", "i1", "i2"):
-            object.__setattr__(
-                self,
-                name,
-                v.real(f"LegParams.{name}", getattr(self, name), positive=True),
-            )
-        object.__setattr__(self, "g", v.real("LegParams.g", self.g, non_negative=True))
-
-    def to_dict(self) -> dict[str, float]:
-        """Return the parameters as a dict (the ``[leg.params]`` table)."""
-        return dataclasses.asdict(self)
-
-    @classmethod
-    def from_dict(cls, table: Mapping[str, Any], where: str = "leg.params") -> LegParams:
-        """Build from a dict, rejecting unknown and missing keys.
-
-        Parameters
-        ----------
-        table : mapping
-            Keys ``m1 m2 l1 l2 lc1 lc2 i1 i2`` and optionally ``g``.
-        where : str
-            Name of the table, for error messages.
-
-        Returns
-        -------
-        LegParams
-
-        Raises
-        ------
-        ConfigError
-            On unknown or missing keys or invalid values.
-        """
-        table = _table(table, where)
-        names = _field_names(cls)
-        _check_keys(table, names, where)
-        missing = [n for n in names[:-1] if n not in table]
-        if missing:
-            raise config_error(f"[{where}] missing key {missing[0]!r}")
-        return _prefixed(f"[{where}]", lambda: cls(**table))
+def _reals(obj: Any, names: Sequence[str], label: str) -> None:
+    """Normalise the fields `names` of frozen `obj` to floats (ranges are the core's)."""
+    for name in names:
+        object.__setattr__(obj, name, v.real(f"{label}.{name}", getattr(obj, name)))
 
 
 @dataclass(frozen=True)
@@ -238,7 +149,7 @@ class ExoLinks:
     """Exoskeleton links rigidly attached to the thigh and the shank.
 
     Each link adds its mass; the segment's COM and inertia follow the parallel-axis
-    theorem (done by :meth:`exoctl.Leg.with_exo`). Zero mass means no link.
+    theorem (done by :meth:`exoctl.LegParams.with_exo`). Zero mass means no link.
 
     Attributes
     ----------
@@ -259,45 +170,36 @@ class ExoLinks:
     shank_inertia: float = 0.0
 
     def __post_init__(self) -> None:
-        for name in _field_names(type(self)):
-            object.__setattr__(
-                self,
-                name,
-                v.real(f"ExoLinks.{name}", getattr(self, name), non_negative=True),
-            )
+        _reals(self, [f.name for f in dataclasses.fields(self)], "ExoLinks")
 
-    def to_dict(self) -> dict[str, float]:
-        """Return the link parameters as a dict (the ``[leg.exo]`` table)."""
-        return dataclasses.asdict(self)
 
-    @classmethod
-    def from_dict(cls, table: Mapping[str, Any], where: str = "leg.exo") -> ExoLinks:
-        """Build from a dict, rejecting unknown keys (missing keys default to 0).
+@dataclass(frozen=True)
+class LegScale:
+    """Factors applied to a built leg: a subject heavier, taller or built otherwise.
 
-        Parameters
-        ----------
-        table : mapping
-            Any of the six link parameters.
-        where : str
-            Name of the table, for error messages.
+    Masses are multiplied by `mass`, lengths (segments and COM distances) by `length`,
+    inertias by ``mass * length**2 * inertia`` (:meth:`exoctl.LegParams.scaled`). In a
+    study, ``true_leg.scale.mass = 1.2`` is a plant 20 % heavier than the controller's
+    model.
 
-        Returns
-        -------
-        ExoLinks
+    Attributes
+    ----------
+    mass, length, inertia : float
+        Factors (> 0); 1 leaves the leg unchanged.
+    """
 
-        Raises
-        ------
-        ConfigError
-            On unknown keys or invalid values.
-        """
-        table = _table(table, where)
-        _check_keys(table, _field_names(cls), where)
-        return _prefixed(f"[{where}]", lambda: cls(**table))
+    mass: float = 1.0
+    length: float = 1.0
+    inertia: float = 1.0
+
+    def __post_init__(self) -> None:
+        _reals(self, ("mass", "length", "inertia"), "LegScale")
 
 
 @dataclass(frozen=True)
 class LegSpec:
-    """How to build a :class:`exoctl.Leg`: Winter's table or explicit parameters, plus links.
+    """How to build an :class:`exoctl.LegParams`: Winter's table or explicit parameters,
+    then exoskeleton links, then a scale.
 
     Give either `body_mass` and `height` (Winter's anthropometric table; both default to
     the paper's subject, 72.6 kg and 1.814 m) or `params`, not both.
@@ -308,10 +210,12 @@ class LegSpec:
         Body mass in kg for Winter's table; ``None`` with `params` set.
     height : float or None
         Body height in m for Winter's table; ``None`` with `params` set.
-    params : LegParams or None
+    params : exoctl.LegParams or None
         Explicit segment parameters instead of Winter's table.
     exo : ExoLinks or None
         Exoskeleton links added to the segments; ``None`` for the bare leg.
+    scale : LegScale or None
+        Factors applied last; ``None`` for none.
 
     Raises
     ------
@@ -323,15 +227,16 @@ class LegSpec:
     height: float | None = None
     params: LegParams | None = None
     exo: ExoLinks | None = None
-
-    _KEYS: ClassVar[tuple[str, ...]] = ("body_mass", "height", "params", "exo")
+    scale: LegScale | None = None
 
     def __post_init__(self) -> None:
-        if self.params is not None:
-            if not isinstance(self.params, LegParams):
+        for name, cls in (("params", LegParams), ("exo", ExoLinks), ("scale", LegScale)):
+            value = getattr(self, name)
+            if value is not None and not isinstance(value, cls):
                 raise config_error(
-                    f"LegSpec.params must be a LegParams, got {type(self.params).__name__}"
+                    f"LegSpec.{name} must be a {cls.__name__}, got {type(value).__name__}"
                 )
+        if self.params is not None:
             if self.body_mass is not None or self.height is not None:
                 raise config_error(
                     "LegSpec: give either body_mass/height (Winter's table) or params "
@@ -340,85 +245,35 @@ class LegSpec:
         else:
             mass = PAPER_BODY_MASS if self.body_mass is None else self.body_mass
             height = PAPER_HEIGHT if self.height is None else self.height
-            object.__setattr__(self, "body_mass", v.real("LegSpec.body_mass", mass, positive=True))
-            object.__setattr__(self, "height", v.real("LegSpec.height", height, positive=True))
-        if self.exo is not None and not isinstance(self.exo, ExoLinks):
-            raise config_error(f"LegSpec.exo must be an ExoLinks, got {type(self.exo).__name__}")
+            object.__setattr__(self, "body_mass", v.real("LegSpec.body_mass", mass))
+            object.__setattr__(self, "height", v.real("LegSpec.height", height))
         self.build()  # the core's checks (e.g. lc <= l, link COM within the segment)
 
-    def build(self) -> Leg:
+    def build(self) -> LegParams:
         """Build the core's leg model.
 
         Returns
         -------
-        exoctl.Leg
+        exoctl.LegParams
 
         Raises
         ------
         ConfigError
             If the core rejects a parameter (message prefixed with ``LegSpec``).
         """
-        from exoctl import _core
-
-        def make() -> Leg:
+        try:
             if self.params is not None:
-                leg = _core.Leg(**self.params.to_dict())
+                leg = self.params
             else:
                 assert self.body_mass is not None and self.height is not None
-                leg = _core.Leg.winter(self.body_mass, self.height)
+                leg = LegParams.winter(self.body_mass, self.height)
             if self.exo is not None:
-                leg = leg.with_exo(**self.exo.to_dict())
-            return leg
-
-        return _prefixed("LegSpec:", make)
-
-    def to_dict(self) -> dict[str, Any]:
-        """Return the TOML table for this leg (keys that are ``None`` are left out)."""
-        out: dict[str, Any] = {}
-        if self.params is None:
-            out["body_mass"] = self.body_mass
-            out["height"] = self.height
-        else:
-            out["params"] = self.params.to_dict()
-        if self.exo is not None:
-            out["exo"] = self.exo.to_dict()
-        return out
-
-    @classmethod
-    def from_dict(cls, table: Mapping[str, Any], where: str = "leg") -> LegSpec:
-        """Build from a TOML table (see :meth:`to_dict`), rejecting unknown keys.
-
-        Parameters
-        ----------
-        table : mapping
-            Keys ``body_mass``, ``height``, ``params`` (table), ``exo`` (table).
-        where : str
-            Name of the table, for error messages.
-
-        Returns
-        -------
-        LegSpec
-
-        Raises
-        ------
-        ConfigError
-            On unknown keys or invalid values.
-        """
-        table = _table(table, where)
-        _check_keys(table, cls._KEYS, where)
-        params = table.get("params")
-        exo = table.get("exo")
-        built_params = None if params is None else LegParams.from_dict(params, f"{where}.params")
-        built_exo = None if exo is None else ExoLinks.from_dict(exo, f"{where}.exo")
-        return _prefixed(
-            f"[{where}]",
-            lambda: cls(
-                body_mass=table.get("body_mass"),
-                height=table.get("height"),
-                params=built_params,
-                exo=built_exo,
-            ),
-        )
+                leg = leg.with_exo(**to_table(self.exo))
+            if self.scale is not None:
+                leg = leg.scaled(**to_table(self.scale))
+        except _core.ConfigError as exc:
+            raise prefixed("LegSpec:", exc) from None
+        return leg
 
 
 # --------------------------------------------------------------------------- reference
@@ -444,7 +299,7 @@ class ReferenceSpec:
         stride); it is dropped before the fit. See :func:`exoctl.reference.fit_cycle`.
     """
 
-    path: str | None = None
+    path: str | None = field(default=None, metadata={"path": True})
     harmonics: int = DEFAULT_HARMONICS
     window: tuple[float, float] | None = None
     closed: bool = True
@@ -496,46 +351,6 @@ class ReferenceSpec:
         """
         return fit_cycle(self.samples(), self.harmonics, closed=self.closed)
 
-    def to_dict(self) -> dict[str, Any]:
-        """Return the ``[reference]`` TOML table (``None`` values are left out)."""
-        out: dict[str, Any] = {}
-        if self.path is not None:
-            out["path"] = self.path
-        out["harmonics"] = self.harmonics
-        if self.window is not None:
-            out["window"] = list(self.window)
-        out["closed"] = self.closed
-        return out
-
-    @classmethod
-    def from_dict(
-        cls,
-        table: Mapping[str, Any],
-        where: str = "reference",
-        base_dir: Path | None = None,
-    ) -> ReferenceSpec:
-        """Build from a TOML table, rejecting unknown keys.
-
-        Parameters
-        ----------
-        table : mapping
-            Keys ``path``, ``harmonics``, ``window``, ``closed``.
-        where : str
-            Name of the table, for error messages.
-        base_dir : Path, optional
-            Directory against which a relative `path` is resolved.
-
-        Returns
-        -------
-        ReferenceSpec
-        """
-        table = dict(_table(table, where))
-        _check_keys(table, _field_names(cls), where)
-        path = table.get("path")
-        if base_dir is not None and isinstance(path, str) and path and not Path(path).is_absolute():
-            table["path"] = str((base_dir / path).resolve())
-        return _prefixed(f"[{where}]", lambda: cls(**table))
-
 
 # --------------------------------------------------------------------------- disturbance
 
@@ -562,32 +377,15 @@ class DisturbanceSpec:
 
     def __post_init__(self) -> None:
         v.choice("DisturbanceSpec.kind", self.kind, DISTURBANCES)
-        object.__setattr__(
-            self,
-            "amplitude",
-            v.real("DisturbanceSpec.amplitude", self.amplitude, non_negative=True),
-        )
-        object.__setattr__(
-            self,
-            "frequency",
-            v.real("DisturbanceSpec.frequency", self.frequency, non_negative=True),
+        _reals(self, ("amplitude", "frequency"), "DisturbanceSpec")
+        _core_checked(
+            "DisturbanceSpec:", _core.check_disturbance, self.kind, self.amplitude, self.frequency
         )
 
     @classmethod
     def none(cls) -> DisturbanceSpec:
         """No disturbance."""
         return cls(kind="none", amplitude=0.0)
-
-    def to_dict(self) -> dict[str, Any]:
-        """Return the ``[disturbance]`` TOML table."""
-        return dataclasses.asdict(self)
-
-    @classmethod
-    def from_dict(cls, table: Mapping[str, Any], where: str = "disturbance") -> DisturbanceSpec:
-        """Build from a TOML table, rejecting unknown keys (missing keys take defaults)."""
-        table = _table(table, where)
-        _check_keys(table, _field_names(cls), where)
-        return _prefixed(f"[{where}]", lambda: cls(**table))
 
 
 # --------------------------------------------------------------------------- limits
@@ -604,9 +402,9 @@ class LimitsSpec:
     Attributes
     ----------
     max_torque : tuple of 2 floats or None
-        Largest ``|tau|`` per joint (hip, knee), N·m, > 0.
+        Largest ``|tau|`` per joint (hip, knee), N·m, > 0 (``inf``: none at that joint).
     max_rate : tuple of 2 floats or None
-        Largest ``|tau(k) - tau(k-1)| / dt`` per joint, N·m/s, > 0.
+        Largest ``|tau(k) - tau(k-1)| / dt`` per joint, N·m/s, > 0 (``inf`` allowed).
     joint_min, joint_max : tuple of 2 floats or None
         Joint range (hip, knee) in rad, knee flexion negative; both or neither.
     """
@@ -617,28 +415,16 @@ class LimitsSpec:
     joint_max: tuple[float, float] | None = None
 
     def __post_init__(self) -> None:
-        for name in ("max_torque", "max_rate", "joint_min", "joint_max"):
+        for name in _LIMITS:
             value = getattr(self, name)
-            if value is None:
-                continue
-            positive = name.startswith("max_")
-            checked = v.real_vector(f"LimitsSpec.{name}", value, 2, positive=positive)
-            object.__setattr__(self, name, checked)
-        if (self.joint_min is None) != (self.joint_max is None):
-            raise config_error("LimitsSpec.joint_min and joint_max must be given together")
-        if self.joint_min is not None and self.joint_max is not None:
-            for lo, hi in zip(self.joint_min, self.joint_max, strict=True):
-                if not lo < hi:
-                    raise config_error(
-                        f"LimitsSpec.joint_min {self.joint_min} must be below joint_max "
-                        f"{self.joint_max} at both joints"
-                    )
+            if value is not None:
+                pair = v.real_vector(f"LimitsSpec.{name}", value, 2, finite=False)
+                object.__setattr__(self, name, pair)
+        _core_checked("LimitsSpec:", _core.check_limits, *self.to_core().values())
 
     @classmethod
     def exoskeleton(cls) -> LimitsSpec:
         """The documented exoskeleton profile (``docs/reliability.md``), from the core."""
-        from exoctl import _core
-
         d = _core.exoskeleton_limits()
 
         def pair(key: str) -> tuple[float, float]:
@@ -654,25 +440,15 @@ class LimitsSpec:
     @property
     def is_none(self) -> bool:
         """True when no limit is set."""
-        return all(getattr(self, k) is None for k in _field_names(type(self)))
+        return all(getattr(self, k) is None for k in _LIMITS)
 
     def to_core(self) -> dict[str, list[float] | None]:
-        """Keyword arguments for ``exoctl._core.simulate``."""
-        return {
-            k: None if getattr(self, k) is None else list(getattr(self, k))
-            for k in _field_names(type(self))
-        }
+        """Keyword arguments for ``exoctl._core.Job``."""
+        return {k: None if getattr(self, k) is None else list(getattr(self, k)) for k in _LIMITS}
 
-    def to_dict(self) -> dict[str, Any]:
-        """Return the ``[limits]`` TOML table (unset limits left out)."""
-        return {k: list(val) for k, val in self.to_core().items() if val is not None}
 
-    @classmethod
-    def from_dict(cls, table: Mapping[str, Any], where: str = "limits") -> LimitsSpec:
-        """Build from a TOML table, rejecting unknown keys (missing keys: no limit)."""
-        table = _table(table, where)
-        _check_keys(table, _field_names(cls), where)
-        return _prefixed(f"[{where}]", lambda: cls(**table))
+#: The fields of :class:`LimitsSpec`, as ``exoctl._core.Job`` names them.
+_LIMITS = ("max_torque", "max_rate", "joint_min", "joint_max")
 
 
 # --------------------------------------------------------------------------- scenario
@@ -685,7 +461,7 @@ class Scenario:
     Attributes
     ----------
     controller : {"afoftsmc", "csmc", "ftsmc"}
-        The sliding-mode controller.
+        The sliding-mode controller (any letter case; stored in lower case).
     params : Params
         Overrides of ``exoctl._core.controller_defaults(controller)``; keys must be that
         controller's parameters. Per-joint vectors are stored as tuples of 2 floats; a
@@ -694,15 +470,17 @@ class Scenario:
         The controller's nominal model.
     true_leg : LegSpec or None
         The simulated plant; ``None`` means the nominal leg (no model mismatch).
-    plant : {"continuous", "discrete", "opensim-leg", "opensim-human"}
-        ``"continuous"``: RK4 integration of the Lagrangian dynamics with zero-order-hold
-        torque; ``"discrete"``: the paper's discrete Lagrangian model, eq. (7);
-        ``"opensim-leg"``: the plant leg as an OpenSim model; ``"opensim-human"``: OpenSim's
-        subject01 musculoskeletal model, whose plant is the model itself (`true_leg` must be
+    plant : str
+        A name of the plant registry (:mod:`exoctl.plants`): ``"continuous"``: RK4
+        integration of the Lagrangian dynamics with zero-order-hold torque;
+        ``"discrete"``: the paper's discrete Lagrangian model, eq. (7); ``"opensim-leg"``:
+        the plant leg as an OpenSim model; ``"opensim-human"``: OpenSim's subject01
+        musculoskeletal model, whose plant is the model itself (`true_leg` must be
         ``None``). The OpenSim plants need ``pip install "exoctl[opensim]"``; see
-        :mod:`exoctl.opensim_plant`.
+        :mod:`exoctl.plants.opensim`.
     substeps : int
-        RK4 substeps per control step (continuous plant only), >= 1.
+        RK4 substeps per control step (continuous plant only), 1 ..=
+        ``exoctl._core.MAX_SUBSTEPS``.
     reference : ReferenceSpec
         Reference trajectory.
     disturbance : DisturbanceSpec
@@ -714,7 +492,8 @@ class Scenario:
     dt : float
         Control period ``T`` in s (> 0).
     duration : float
-        Run length in s; must be a whole number of steps, ``N = duration / dt``.
+        Run length in s; must be a whole number of steps, ``N = duration / dt``, at most
+        ``exoctl._core.MAX_STEPS``.
     limits : LimitsSpec
         Actuator and joint limits; none by default (the paper has none).
 
@@ -742,21 +521,20 @@ class Scenario:
     duration: float = 3.0
     limits: LimitsSpec = field(default_factory=LimitsSpec)
 
-    _SCALARS: ClassVar[tuple[str, ...]] = (
-        "controller",
-        "plant",
-        "substeps",
-        "dt",
-        "duration",
-        "initial_error",
-    )
-
     def __post_init__(self) -> None:
+        if isinstance(self.controller, str):
+            # Names are case-insensitive; the stored form is the core's.
+            object.__setattr__(self, "controller", self.controller.lower())
         v.choice("Scenario.controller", self.controller, CONTROLLERS)
-        v.choice("Scenario.plant", self.plant, PLANTS)
+        try:
+            entry = plants.get(self.plant)
+        except _core.ConfigError as exc:
+            raise prefixed("Scenario.plant:", exc) from None
         object.__setattr__(
             self, "substeps", v.integer("Scenario.substeps", self.substeps, minimum=1)
         )
+        if entry.in_core:
+            _core_checked("Scenario:", _core.check_plant, self.plant, self.substeps)
         for name, cls in (
             ("leg", LegSpec),
             ("reference", ReferenceSpec),
@@ -772,28 +550,21 @@ class Scenario:
             raise config_error(
                 f"Scenario.true_leg must be a LegSpec or None, got {type(self.true_leg).__name__}"
             )
-        if self.true_leg is not None and self.plant == "opensim-human":
+        if self.true_leg is not None and not entry.true_leg:
             raise config_error(
-                "Scenario.true_leg must be None with plant 'opensim-human' (the plant is the "
-                "OpenSim model itself)"
+                f"Scenario.true_leg must be None with plant {self.plant!r} (the plant is "
+                "a model of its own)"
             )
         e0 = v.real_vector("Scenario.initial_error", self.initial_error, 4)
         object.__setattr__(self, "initial_error", e0)
-        dt = v.real("Scenario.dt", self.dt, positive=True)
-        duration = v.real("Scenario.duration", self.duration, positive=True)
-        steps = round(duration / dt)
-        if steps < 1 or abs(steps * dt - duration) > 1e-9 * duration:
-            raise config_error(
-                f"Scenario.duration ({duration!r} s) must be a whole, positive number of "
-                f"steps of dt = {dt!r} s"
-            )
+        dt = v.real("Scenario.dt", self.dt)
+        duration = v.real("Scenario.duration", self.duration)
+        _core_checked("Scenario:", _core.steps_for, dt, duration)
         object.__setattr__(self, "dt", dt)
         object.__setattr__(self, "duration", duration)
         object.__setattr__(self, "params", self._check_params(self.params))
 
     def _check_params(self, params: Any) -> Params:
-        from exoctl import _core
-
         if not isinstance(params, Mapping):
             raise config_error(
                 f"Scenario.params must be a mapping of parameter names to values, "
@@ -829,10 +600,13 @@ class Scenario:
                 out[key] = v.real(name, value)
         # Ranges are the core's to judge (one rule for every front end); checking here
         # reports them when the scenario is built, not when it first runs.
-        try:
-            _core.check_controller(self.controller, dict(Params(out).to_core()), self.dt)
-        except _core.ConfigError as exc:
-            raise config_error(f"controller {self.controller!r}: {exc}") from None
+        _core_checked(
+            f"controller {self.controller!r}:",
+            _core.check_controller,
+            self.controller,
+            dict(Params(out).to_core()),
+            self.dt,
+        )
         return Params(out)
 
     # ----------------------------------------------------------------- constructors
@@ -846,7 +620,7 @@ class Scenario:
         plant : str
             One of :data:`PLANTS`. With ``"opensim-human"`` the controller's nominal leg is
             the one extracted from the OpenSim model
-            (:func:`exoctl.opensim_plant.subject01_leg`, needs ``opensim``); with any other
+            (:func:`exoctl.plants.opensim.subject01_leg`, needs ``opensim``); with any other
             plant it is Winter's leg.
 
         Returns
@@ -854,12 +628,12 @@ class Scenario:
         Scenario
             The AFOFTSMC run; use ``.replace(controller="csmc")`` etc. for the others.
         """
-        v.choice("Scenario.plant", plant, PLANTS)
-        leg = LegSpec(body_mass=PAPER_BODY_MASS, height=PAPER_HEIGHT, params=None, exo=None)
-        if plant == "opensim-human":
-            from exoctl.opensim_plant import subject01_leg
-
-            leg = LegSpec(params=subject01_leg())
+        nominal = plants.get(plant).nominal_leg()
+        leg = (
+            LegSpec(body_mass=PAPER_BODY_MASS, height=PAPER_HEIGHT)
+            if nominal is None
+            else LegSpec(params=nominal)
+        )
         return cls(
             controller="afoftsmc",
             params=Params(),
@@ -895,7 +669,7 @@ class Scenario:
         ConfigError
             If the result is invalid.
         """
-        names = _field_names(type(self))
+        names = tuple(f.name for f in dataclasses.fields(self))
         unknown = [k for k in changes if k not in names]
         if unknown:
             raise TypeError(f"Scenario has no field {unknown[0]!r} (fields: {', '.join(names)})")
@@ -909,7 +683,7 @@ class Scenario:
         return round(self.duration / self.dt)
 
     def core_params(self) -> dict[str, float | int | str | list[float]]:
-        """Return the parameter overrides as ``exoctl._core.simulate`` takes them.
+        """Return the parameter overrides as ``exoctl._core.Job`` takes them.
 
         Returns
         -------
@@ -936,23 +710,7 @@ class Scenario:
             Only str, int, float, bool, list and dict values; ``None`` fields are left
             out.
         """
-        out: dict[str, Any] = {
-            "controller": self.controller,
-            "plant": self.plant,
-            "substeps": self.substeps,
-            "dt": self.dt,
-            "duration": self.duration,
-            "initial_error": list(self.initial_error),
-            "params": self.core_params(),
-            "leg": self.leg.to_dict(),
-        }
-        if self.true_leg is not None:
-            out["true_leg"] = self.true_leg.to_dict()
-        out["reference"] = self.reference.to_dict()
-        out["disturbance"] = self.disturbance.to_dict()
-        if not self.limits.is_none:
-            out["limits"] = self.limits.to_dict()
-        return out
+        return to_table(self)
 
     @classmethod
     def from_dict(
@@ -983,34 +741,10 @@ class Scenario:
             On unknown keys (at any level) or invalid values; the message starts with
             `source` and names the table.
         """
-        return _prefixed(f"{source}:", lambda: cls._from_dict(data, base_dir))
-
-    @classmethod
-    def _from_dict(cls, data: Mapping[str, Any], base_dir: Path | None) -> Scenario:
-        allowed = (
-            *cls._SCALARS,
-            "params",
-            "leg",
-            "true_leg",
-            "reference",
-            "disturbance",
-            "limits",
-        )
-        _check_keys(data, allowed, "")
-        kwargs: dict[str, Any] = {k: data[k] for k in cls._SCALARS if k in data}
-        if "params" in data:
-            kwargs["params"] = _table(data["params"], "params")
-        if "leg" in data:
-            kwargs["leg"] = LegSpec.from_dict(data["leg"], "leg")
-        if "true_leg" in data:
-            kwargs["true_leg"] = LegSpec.from_dict(data["true_leg"], "true_leg")
-        if "reference" in data:
-            kwargs["reference"] = ReferenceSpec.from_dict(data["reference"], "reference", base_dir)
-        if "disturbance" in data:
-            kwargs["disturbance"] = DisturbanceSpec.from_dict(data["disturbance"], "disturbance")
-        if "limits" in data:
-            kwargs["limits"] = LimitsSpec.from_dict(data["limits"], "limits")
-        return cls(**kwargs)
+        try:
+            return from_table(cls, data, base_dir=base_dir)
+        except _core.ConfigError as exc:
+            raise prefixed(f"{source}:", exc) from None
 
     def to_toml(self) -> str:
         """Return the scenario as a TOML document; :meth:`from_toml` reads it back exactly.

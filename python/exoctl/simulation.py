@@ -1,28 +1,40 @@
 """Run a :class:`~exoctl.Scenario` through the compiled core and wrap the output.
 
-The Python side only prepares inputs: it fits the reference, samples it (and its analytic
-velocity) at ``t_k = k * dt`` for ``k = 0..N`` (the controllers look one step ahead, so
-``x_d(N)`` is needed for step ``N - 1``), forms ``x0 = x_d(0) - e0`` and builds the legs.
-Dynamics and control laws run in Rust (``exoctl._core.simulate``). The OpenSim plants
-(``"opensim-leg"``, ``"opensim-human"``) run the Rust controller per step against OpenSim
-instead (:func:`exoctl.opensim_plant.simulate_opensim`) and return the same
-:class:`Result`.
+The Python side builds and explains; the core validates and runs. :func:`job_for` turns
+a scenario into an ``exoctl._core.Job``: the reference is fitted and sampled (with its
+analytic velocity) at ``t_k = k * dt`` for ``k = 0..N`` — the controllers look one step
+ahead, so ``x_d(N)`` is needed for step ``N - 1`` — once per reference, time grid and file
+version (:func:`reference_for` caches it), and the legs are built. Every run then goes
+through the one Rust runner: on a core plant with the GIL released, or on a Python plant
+object (a registered one such as the OpenSim plants of :mod:`exoctl.plants.opensim`, or
+one given as ``plant=``), stepped by the same loop with the same safety limits,
+divergence checks, partial results and Ctrl-C.
 """
 
 from __future__ import annotations
 
+import functools
+import os
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
-from typing import Any, Literal, overload
+from typing import Literal, overload
 
 import numpy as np
 from numpy.typing import NDArray
 
-from exoctl import _core
+from exoctl import _core, plants
 from exoctl._validate import readonly
-from exoctl.scenario import Scenario
+from exoctl.scenario import ReferenceSpec, Scenario
 
-__all__ = ["SERIES", "Result", "reference_trajectory", "simulate", "simulate_batch"]
+__all__ = [
+    "SERIES",
+    "Result",
+    "job_for",
+    "reference_for",
+    "reference_trajectory",
+    "simulate",
+    "simulate_batch",
+]
 
 #: The per-step series of a run, each of shape (2, N), in this order.
 SERIES = ("q", "qd", "q_ref", "qd_ref", "tau", "s", "disturbance")
@@ -126,8 +138,32 @@ class Result:
         return self.scenario.controller
 
 
-def reference_trajectory(scenario: Scenario) -> tuple[Array, Array]:
-    """Sample the scenario's reference at ``t_k = k * dt``, ``k = 0..N``.
+def _file_version(path: str | None) -> tuple[int, int] | None:
+    """Modification time and size of a reference file: a changed file is read anew."""
+    if path is None:
+        return None
+    try:
+        st = os.stat(path)
+    except OSError:
+        return None  # the loader reports the error
+    return (st.st_mtime_ns, st.st_size)
+
+
+@functools.lru_cache(maxsize=32)
+def _reference(
+    spec: ReferenceSpec, dt: float, steps: int, version: tuple[int, int] | None
+) -> _core.Reference:
+    series = spec.series()
+    t = np.arange(steps + 1, dtype=np.float64) * dt
+    return _core.Reference(series.position(t), series.velocity(t), dt)
+
+
+def reference_for(scenario: Scenario) -> _core.Reference:
+    """The scenario's reference sampled at ``t_k = k * dt``, ``k = 0..N``, shared.
+
+    Scenarios with the same :class:`~exoctl.ReferenceSpec`, ``dt`` and ``duration`` get the
+    same object (the file is read and fitted once, and read again only if it changed),
+    and so do their runs' ``t``, ``q_ref`` and ``qd_ref`` arrays.
 
     Parameters
     ----------
@@ -135,8 +171,7 @@ def reference_trajectory(scenario: Scenario) -> tuple[Array, Array]:
 
     Returns
     -------
-    q_ref, qd_ref : ndarray, shape (2, N + 1)
-        Angles and analytic velocities, C-contiguous float64.
+    exoctl._core.Reference
 
     Raises
     ------
@@ -145,50 +180,77 @@ def reference_trajectory(scenario: Scenario) -> tuple[Array, Array]:
     OSError
         If the reference file cannot be read.
     """
-    series = scenario.reference.series()
-    t = np.arange(scenario.n_steps + 1, dtype=np.float64) * scenario.dt
-    return series.position(t), series.velocity(t)
+    spec = scenario.reference
+    return _reference(spec, scenario.dt, scenario.n_steps, _file_version(spec.path))
 
 
-def _core_kwargs(
-    scenario: Scenario, reference: tuple[Array, Array] | None = None
-) -> dict[str, Any]:
-    """The keyword arguments of ``exoctl._core.simulate`` for `scenario`."""
-    q_ref, qd_ref = reference_trajectory(scenario) if reference is None else reference
-    x_d0 = np.array([q_ref[0, 0], q_ref[1, 0], qd_ref[0, 0], qd_ref[1, 0]])
-    x0 = np.ascontiguousarray(x_d0 - np.asarray(scenario.initial_error, dtype=np.float64))
-    leg = scenario.leg.build()
-    true_leg = leg if scenario.true_leg is None else scenario.true_leg.build()
-    return {
-        "leg": leg,
-        "true_leg": true_leg,
-        "controller": scenario.controller,
-        "params": scenario.core_params(),
-        "plant": scenario.plant,
-        "substeps": scenario.substeps,
-        "q_ref": q_ref,
-        "qd_ref": qd_ref,
-        "x0": x0,
-        "dt": scenario.dt,
-        "disturbance": scenario.disturbance.kind,
-        "amplitude": scenario.disturbance.amplitude,
-        "frequency": scenario.disturbance.frequency,
+def reference_trajectory(scenario: Scenario) -> tuple[Array, Array]:
+    """The reference angles and analytic velocities at ``t_k = k * dt``, ``k = 0..N``.
+
+    Parameters
+    ----------
+    scenario : Scenario
+
+    Returns
+    -------
+    q_ref, qd_ref : ndarray, shape (2, N + 1)
+        Read-only float64 arrays (those of :func:`reference_for`).
+    """
+    ref = reference_for(scenario)
+    return ref.q, ref.qd
+
+
+def job_for(scenario: Scenario) -> _core.Job:
+    """The core's validated job for `scenario` (its plant: the built-in one, or none for
+    a Python plant, which is given to each run).
+
+    Parameters
+    ----------
+    scenario : Scenario
+
+    Returns
+    -------
+    exoctl._core.Job
+
+    Raises
+    ------
+    ConfigError
+        For anything the core refuses (the message names the field) or an invalid
+        reference file.
+    """
+    if not isinstance(scenario, Scenario):
+        raise TypeError(f"expected a Scenario, got {type(scenario).__name__}")
+    entry = plants.get(scenario.plant)
+    disturbance = scenario.disturbance
+    return _core.Job(
+        reference=reference_for(scenario),
+        leg=scenario.leg.build(),
+        true_leg=None if scenario.true_leg is None else scenario.true_leg.build(),
+        controller=scenario.controller,
+        params=scenario.core_params(),
+        plant=scenario.plant if entry.in_core else None,
+        substeps=scenario.substeps,
+        initial_error=scenario.initial_error,
+        disturbance=disturbance.kind,
+        amplitude=disturbance.amplitude,
+        frequency=disturbance.frequency,
         **scenario.limits.to_core(),
-    }
+    )
 
 
-def _with_controller(exc: _core.ConfigError, scenario: Scenario) -> _core.ConfigError:
-    # The core checks the controller parameters' ranges; say which controller.
-    return _core.ConfigError(f"controller {scenario.controller!r}: {exc}")
-
-
-def simulate(scenario: Scenario) -> Result:
+def simulate(scenario: Scenario, *, plant: plants.PlantProtocol | None = None) -> Result:
     """Run one closed-loop simulation.
 
     Parameters
     ----------
     scenario : Scenario
         What to run; see :class:`~exoctl.Scenario`.
+    plant : object, optional
+        Run against this plant instead of the one the scenario names: any object with
+        ``reset(x0)`` and ``step(tau) -> x`` (:class:`exoctl.plants.PlantProtocol`). It
+        is reset to the scenario's initial state, gets the torque the motors deliver
+        plus the disturbance, and is driven by the same runner as the built-in plants
+        (limits, divergence checks, joint-range stop, Ctrl-C).
 
     Returns
     -------
@@ -197,8 +259,8 @@ def simulate(scenario: Scenario) -> Result:
     Raises
     ------
     ConfigError
-        For invalid controller parameters (checked by the core) or reference data;
-        ``exoctl.opensim_plant.OpenSimNotInstalledError`` (a ConfigError and ImportError)
+        For invalid inputs (checked by the core) or reference data;
+        ``exoctl.plants.opensim.OpenSimNotInstalledError`` (a ConfigError and ImportError)
         for an OpenSim plant without ``opensim`` installed.
     DivergenceError
         If the state, torque or sliding variable stops being finite; its ``partial``
@@ -206,19 +268,28 @@ def simulate(scenario: Scenario) -> Result:
         wraps them).
     JointLimitError
         If the scenario has a joint range and a joint leaves it (``partial`` as above).
+    PlantError
+        If the plant object raised; the plant's exception is the ``__cause__``,
+        ``partial`` as above.
+
+    Examples
+    --------
+    Bring your own simulator: a plant is two methods.
+
+    >>> import numpy as np, exoctl
+    >>> class Frozen:                     # a leg that never moves
+    ...     def reset(self, x0): self.x = np.array(x0)
+    ...     def step(self, tau): return self.x
+    >>> res = exoctl.simulate(exoctl.Scenario.paper().replace(duration=0.01), plant=Frozen())
+    >>> res.q.shape
+    (2, 10)
     """
     if not isinstance(scenario, Scenario):
         raise TypeError(f"simulate() needs a Scenario, got {type(scenario).__name__}")
-    if scenario.plant.startswith("opensim-"):
-        from exoctl.opensim_plant import simulate_opensim
-
-        return simulate_opensim(scenario)
-    kwargs = _core_kwargs(scenario)
-    try:
-        out = _core.simulate(**kwargs)
-    except _core.ConfigError as exc:
-        raise _with_controller(exc, scenario) from None
-    return Result.from_arrays(scenario, out)
+    job = job_for(scenario)
+    if plant is None:
+        plant = plants.get(scenario.plant).build(scenario)
+    return Result.from_arrays(scenario, _core.simulate(job, plant=plant))
 
 
 @overload
@@ -247,7 +318,8 @@ def simulate_batch(
     on_error : {"raise", "return"}
         What a run that fails does. ``"raise"`` (default): every run still completes,
         then the exception of the first failing scenario is raised, as :func:`simulate`
-        would raise it (``DivergenceError``, ``JointLimitError`` or ``ConfigError``),
+        would raise it (``DivergenceError``, ``JointLimitError``, ``PlantError`` or
+        ``ConfigError``, bad input of that one scenario included),
         with its message prefixed by ``scenarios[i]:`` and two more attributes:
         ``index`` (``i``) and ``results`` (the whole list as ``"return"`` gives it).
         ``"return"``: no exception; a failed run's slot holds its exception instead of a
@@ -260,9 +332,10 @@ def simulate_batch(
 
     Raises
     ------
-    TypeError
-        If an item is not a Scenario.
-    ConfigError, DivergenceError, JointLimitError
+    ConfigError
+        If `scenarios` is not a sequence (an item that is not a Scenario fails in its
+        own slot).
+    ConfigError, DivergenceError, JointLimitError, PlantError
         With ``on_error="raise"``, for the first failing scenario (see above).
     OSError
         If a reference file cannot be read.
@@ -277,30 +350,32 @@ def simulate_batch(
     """
     if on_error not in ("raise", "return"):
         raise ValueError(f'on_error must be "raise" or "return", got {on_error!r}')
+    if isinstance(scenarios, (Scenario, str, bytes, Mapping)) or not isinstance(
+        scenarios, Sequence
+    ):
+        raise _core.ConfigError(
+            f"simulate_batch() needs a sequence of Scenarios, got {type(scenarios).__name__}"
+        )
     scenarios = list(scenarios)
-    for i, sc in enumerate(scenarios):
-        if not isinstance(sc, Scenario):
-            raise TypeError(f"scenarios[{i}] is not a Scenario but a {type(sc).__name__}")
-    # Runs of the built-in plants go to the core's parallel batch; OpenSim plants step in
-    # Python (they hold the GIL) and run one after another.
-    in_core = [i for i, sc in enumerate(scenarios) if not sc.plant.startswith("opensim-")]
-    references: dict[tuple[Any, float, int], tuple[Array, Array]] = {}
-    jobs = []
-    for i in in_core:
-        sc = scenarios[i]
-        key = (sc.reference, sc.dt, sc.n_steps)
-        if key not in references:
-            references[key] = reference_trajectory(sc)
-        jobs.append(_core_kwargs(sc, references[key]))
     slots: list[Result | _core.ExoError | None] = [None] * len(scenarios)
-    for i, out in zip(in_core, _core.simulate_batch(jobs), strict=True):
-        sc = scenarios[i]
-        if isinstance(out, _core.ConfigError):
-            slots[i] = _with_controller(out, sc)
-        elif isinstance(out, _core.ExoError):
-            slots[i] = out
-        else:
-            slots[i] = Result.from_arrays(sc, out)
+    # Core plants go to the core's parallel batch; Python plants hold the GIL and run one
+    # after another. A scenario whose job cannot be built fails in its own slot.
+    in_core: list[tuple[int, _core.Job]] = []
+    for i, sc in enumerate(scenarios):
+        try:
+            if not isinstance(sc, Scenario):
+                raise _core.ConfigError(f"not a Scenario but a {type(sc).__name__}")
+            if plants.get(sc.plant).in_core:
+                in_core.append((i, job_for(sc)))
+        except _core.ExoError as failure:
+            slots[i] = failure
+        except OSError as failure:
+            # An unreadable reference file is this scenario's bad input, not the batch's.
+            slots[i] = _core.ConfigError(f"cannot read the reference: {failure}")
+            slots[i].__cause__ = failure
+    outs = _core.simulate_batch([job for _, job in in_core])
+    for (i, _), out in zip(in_core, outs, strict=True):
+        slots[i] = out if isinstance(out, _core.ExoError) else Result.from_arrays(scenarios[i], out)
     for i, sc in enumerate(scenarios):
         if slots[i] is None:
             try:
@@ -309,9 +384,7 @@ def simulate_batch(
                 slots[i] = failure
     results = [r for r in slots if r is not None]
     first_error = next((i for i, r in enumerate(results) if isinstance(r, _core.ExoError)), None)
-    if first_error is None:
-        return results
-    if on_error == "return":
+    if first_error is None or on_error == "return":
         return results
     first = results[first_error]
     assert isinstance(first, _core.ExoError)
@@ -327,4 +400,5 @@ def _annotated(
         setattr(new, name, value)
     new.index = index  # type: ignore[attr-defined]
     new.results = results  # type: ignore[attr-defined]
+    new.__cause__ = exc.__cause__
     return new

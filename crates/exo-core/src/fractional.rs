@@ -25,7 +25,7 @@ use crate::math::powf;
 use crate::simd;
 
 mod soe;
-pub use soe::{DEFAULT_SOE_WINDOW, SoeOperator};
+pub use soe::{DEFAULT_SOE_WINDOW, SoeOperator, check_soe_order};
 
 /// Largest memory accepted, in samples: 10⁷. A two-channel [`GlOperator`] then holds
 /// 320 MB of samples (the window is stored twice) and 80 MB of weights, and a step costs

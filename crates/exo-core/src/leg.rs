@@ -140,6 +140,31 @@ impl LegParams {
         Ok(p)
     }
 
+    /// The leg with its masses scaled by `mass`, its lengths (segments and COM distances)
+    /// by `length`, and its inertias by `mass · length² · inertia` — a heavier, taller or
+    /// differently built subject of the same proportions. `(1, 1, 1)` is the leg itself.
+    ///
+    /// # Errors
+    /// [`Error::InvalidParam`] unless every factor is finite and > 0, and the errors of
+    /// [`LegParams::validate`] for the result.
+    pub fn scaled(&self, mass: f64, length: f64, inertia: f64) -> Result<Self, Error> {
+        check::positive("scale.mass", mass)?;
+        check::positive("scale.length", length)?;
+        check::positive("scale.inertia", inertia)?;
+        let i = mass * length * length * inertia;
+        Self::new(
+            self.m1 * mass,
+            self.m2 * mass,
+            self.l1 * length,
+            self.l2 * length,
+            self.lc1 * length,
+            self.lc2 * length,
+            self.i1 * i,
+            self.i2 * i,
+            self.g,
+        )
+    }
+
     /// Checks every field; see [`LegParams::new`].
     ///
     /// # Errors
@@ -412,6 +437,24 @@ pub(crate) fn solve2(a: &Matrix2<f64>, b: &Vector2<f64>) -> Vector2<f64> {
     match a.try_inverse() {
         Some(inv) => inv * b,
         None => Vector2::repeat(f64::NAN),
+    }
+}
+
+#[cfg(test)]
+mod scale_tests {
+    use super::*;
+
+    #[test]
+    fn scaling_by_one_is_the_leg_and_factors_act_where_documented() {
+        let p = LegParams::paper_subject();
+        assert_eq!(p.scaled(1.0, 1.0, 1.0).unwrap(), p);
+        let s = p.scaled(1.2, 1.1, 0.9).unwrap();
+        assert_eq!(s.m1, p.m1 * 1.2);
+        assert_eq!(s.lc2, p.lc2 * 1.1);
+        assert_eq!(s.i2, p.i2 * (1.2 * 1.1 * 1.1 * 0.9));
+        assert_eq!(s.g, p.g);
+        assert!(p.scaled(0.0, 1.0, 1.0).is_err());
+        assert!(p.scaled(1.0, f64::NAN, 1.0).is_err());
     }
 }
 

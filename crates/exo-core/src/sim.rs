@@ -128,7 +128,7 @@ pub fn steps_for(dt: f64, duration: f64) -> Result<usize, Error> {
     check::positive("duration", duration)?;
     let steps = duration / dt;
     // Compared as floats first: `as usize` saturates, so 1e300 steps must not pass.
-    if !(steps < (MAX_STEPS as f64) + 0.5) {
+    if steps.is_nan() || steps >= (MAX_STEPS as f64) + 0.5 {
         return Err(Error::InvalidLength {
             name: "duration / dt",
             len: if steps.is_finite() && steps < usize::MAX as f64 {
@@ -665,7 +665,7 @@ impl Job {
     /// controller's parameters, the plant kind, the disturbance and the limits.
     pub fn new(scenario: Scenario, safety: Safety, reference: Arc<[State]>) -> Result<Self, Error> {
         let samples = reference.len();
-        if samples < 2 || samples > MAX_STEPS + 1 {
+        if !(2..=MAX_STEPS + 1).contains(&samples) {
             return Err(Error::InvalidLength {
                 name: "reference",
                 len: samples,
@@ -921,7 +921,7 @@ mod tests {
                 }
             }
         }
-        drop(w);
+        let _ = w;
         assert!(asked < 40, "asked {asked} times for 10^5 cheap steps");
     }
 }

@@ -53,7 +53,11 @@ pub fn describe(ob: &Borrowed<'_, '_, PyAny>) -> String {
 }
 
 /// `[Real; N]` from any sequence of N reals.
-pub fn reals<const N: usize>(py: Python<'_>, name: &str, ob: &Bound<'_, PyAny>) -> PyResult<[f64; N]> {
+pub fn reals<const N: usize>(
+    py: Python<'_>,
+    name: &str,
+    ob: &Bound<'_, PyAny>,
+) -> PyResult<[f64; N]> {
     let wrong = || {
         config_error(
             py,

@@ -123,8 +123,12 @@ impl PyReference {
             })
             .into());
         }
-        let states: Arc<[State]> = (0..qa.ncols())
-            .map(|k| State::from_array([qa[(0, k)], qa[(1, k)], qda[(0, k)], qda[(1, k)]]))
+        let (q0, q1, v0, v1) = (qa.row(0), qa.row(1), qda.row(0), qda.row(1));
+        let states: Arc<[State]> = q0
+            .iter()
+            .zip(q1.iter())
+            .zip(v0.iter().zip(v1.iter()))
+            .map(|((a, b), (c, d))| State::from_array([*a, *b, *c, *d]))
             .collect();
         Ok(Self {
             states,
@@ -212,7 +216,7 @@ pub fn safety_from(
 impl PyJob {
     /// Builds and validates a job; see the stub for the arguments.
     #[new]
-    #[pyo3(signature = (*, reference, leg, controller, params = None, true_leg = None, plant = Some("continuous"), substeps = Count(2), initial_error = None, disturbance = "none", amplitude = Real(0.0), frequency = Real(0.0), max_torque = None, max_rate = None, joint_min = None, joint_max = None))]
+    #[pyo3(signature = (*, reference, leg, controller, params = None, true_leg = None, plant = Some("continuous"), substeps = Count(2), initial_error = None, disturbance = "none", amplitude = Real(0.0), frequency = Real(0.0), max_torque = None, max_rate = None, joint_min = None, joint_max = None), text_signature = "(*, reference, leg, controller, params=None, true_leg=None, plant='continuous', substeps=2, initial_error=None, disturbance='none', amplitude=0.0, frequency=0.0, max_torque=None, max_rate=None, joint_min=None, joint_max=None)")]
     #[allow(clippy::too_many_arguments)]
     fn new(
         py: Python<'_>,
@@ -236,12 +240,9 @@ impl PyJob {
         let dt = r.dt;
         let config = config_from_dict(py, controller, params.as_ref())?;
         // The same check `Job::new` makes, first, so the message says which controller.
-        config.validate(dt).map_err(|e| {
-            config_error(
-                py,
-                format!("controller `{}`: {}", config.name(), e),
-            )
-        })?;
+        config
+            .validate(dt)
+            .map_err(|e| config_error(py, format!("controller `{}`: {}", config.name(), e)))?;
         let e0 = match initial_error {
             Some(v) if !v.is_none() => reals::<4>(py, "initial_error", &v)?,
             _ => [0.0; 4],
@@ -258,7 +259,11 @@ impl PyJob {
             plant,
             disturbance: Disturbance::from_name(disturbance, amplitude.0, frequency.0)
                 .map_err(PyExoError)?,
-            x0: initial_state(&r.states[0], &State::from_array(e0)),
+            // A Reference has at least 2 samples (checked when it was built).
+            x0: initial_state(
+                r.states.first().unwrap_or(&State::default()),
+                &State::from_array(e0),
+            ),
             dt,
         };
         let safety = safety_from(

@@ -12,7 +12,13 @@ use crate::convert::Real;
 use crate::errors::PyExoError;
 
 /// Parameters of the 2-link swing leg (SI units; inertias about each segment's COM).
-#[pyclass(name = "LegParams", module = "exoctl._core", frozen, eq, from_py_object)]
+#[pyclass(
+    name = "LegParams",
+    module = "exoctl._core",
+    frozen,
+    eq,
+    from_py_object
+)]
 #[derive(Clone, Copy, PartialEq)]
 pub struct PyLeg(pub LegParams);
 
@@ -29,7 +35,7 @@ impl PyLeg {
     #[new]
     // Literal defaults so that the text signature shows them; a unit test pins them to
     // the core's constants.
-    #[pyo3(signature = (m1, m2, l1, l2, lc1, lc2, i1, i2, g = Real(9.81)))]
+    #[pyo3(signature = (m1, m2, l1, l2, lc1, lc2, i1, i2, g = Real(9.81)), text_signature = "(m1, m2, l1, l2, lc1, lc2, i1, i2, g=9.81)")]
     #[allow(clippy::too_many_arguments)]
     fn new(
         m1: Real,
@@ -49,9 +55,9 @@ impl PyLeg {
 
     /// A leg from body mass (kg) and height (m) by Winter's anthropometric table.
     #[staticmethod]
-    #[pyo3(signature = (body_mass = 72.6, height = 1.814))]
-    fn winter(body_mass: f64, height: f64) -> Result<Self, PyExoError> {
-        Ok(Self(LegParams::winter(body_mass, height)?))
+    #[pyo3(signature = (body_mass = Real(72.6), height = Real(1.814)), text_signature = "(body_mass=72.6, height=1.814)")]
+    fn winter(body_mass: Real, height: Real) -> Result<Self, PyExoError> {
+        Ok(Self(LegParams::winter(body_mass.0, height.0)?))
     }
 
     /// The leg with an exoskeleton link added to each segment (parallel-axis theorem).
@@ -76,6 +82,13 @@ impl PyLeg {
             inertia: shank_inertia,
         };
         Ok(Self(self.0.with_exo(thigh, shank)?))
+    }
+
+    /// The leg scaled: masses x `mass`, lengths x `length`, inertias x
+    /// `mass * length**2 * inertia`.
+    #[pyo3(signature = (mass = Real(1.0), length = Real(1.0), inertia = Real(1.0)), text_signature = "($self, mass=1.0, length=1.0, inertia=1.0)")]
+    fn scaled(&self, mass: Real, length: Real, inertia: Real) -> Result<Self, PyExoError> {
+        Ok(Self(self.0.scaled(mass.0, length.0, inertia.0)?))
     }
 
     #[getter]

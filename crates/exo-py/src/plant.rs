@@ -8,7 +8,7 @@
 
 use exo_core::prelude::*;
 use nalgebra::Vector2;
-use numpy::{PyArray1, PyReadonlyArray1, PyUntypedArrayMethods};
+use numpy::{PyArray1, PyReadonlyArray1};
 use pyo3::prelude::*;
 
 use crate::convert::reals;
@@ -63,8 +63,8 @@ impl<'py> PyPlant<'py> {
         let py = x.py();
         // The usual case, a float64 array, without a Python-level iteration.
         if let Ok(a) = x.extract::<PyReadonlyArray1<'py, f64>>() {
-            if let (4, Ok(s)) = (a.len(), a.as_slice()) {
-                return Ok(State::from_array([s[0], s[1], s[2], s[3]]));
+            if let Ok(&[q1, q2, v1, v2]) = a.as_slice() {
+                return Ok(State::from_array([q1, q2, v1, v2]));
             }
         }
         reals::<4>(py, "the state returned by plant.step", x).map(State::from_array)

@@ -50,11 +50,18 @@ pub fn integrate<'py>(
     if torques.len() > MAX_STEPS {
         return Err(config_error(
             py,
-            format!("tau has {} steps; at most {MAX_STEPS} (MAX_STEPS)", torques.len()),
+            format!(
+                "tau has {} steps; at most {MAX_STEPS} (MAX_STEPS)",
+                torques.len()
+            ),
         ));
     }
-    let plant = PlantModel::new(PlantKind::from_name(plant, substeps).map_err(PyExoError)?, leg.0, dt)
-        .map_err(PyExoError)?;
+    let plant = PlantModel::new(
+        PlantKind::from_name(plant, substeps).map_err(PyExoError)?,
+        leg.0,
+        dt,
+    )
+    .map_err(PyExoError)?;
     let n = torques.len();
     let x0 = State::from_array(x0);
     let states = enter_core(py, move |_| {
@@ -133,7 +140,7 @@ pub fn exoskeleton_limits(py: Python<'_>) -> PyResult<Bound<'_, PyDict>> {
 
 /// Checks a plant name and substep count as a job would.
 #[pyfunction]
-#[pyo3(signature = (name, substeps = Count(2)))]
+#[pyo3(signature = (name, substeps = Count(2)), text_signature = "(name, substeps=2)")]
 pub fn check_plant(name: &str, substeps: Count) -> PyResult<()> {
     let substeps = u32::try_from(substeps.0).unwrap_or(u32::MAX);
     PlantKind::from_name(name, substeps)
@@ -185,7 +192,7 @@ pub fn controller_defaults<'py>(py: Python<'py>, name: &str) -> PyResult<Bound<'
 /// Checks `params` for controller `name` at sampling period `dt` without running:
 /// unknown keys, wrong types and out-of-range values raise `ConfigError`.
 #[pyfunction]
-#[pyo3(signature = (name, params, dt = Real(0.001)))]
+#[pyo3(signature = (name, params, dt = Real(0.001)), text_signature = "(name, params, dt=0.001)")]
 pub fn check_controller(
     py: Python<'_>,
     name: &str,
@@ -283,7 +290,6 @@ pub fn simulate<'py>(
             watch: Some(&mut watch),
         },
     );
-    drop(watch);
     if let Some(e) = interrupt {
         return Err(e);
     }
@@ -377,7 +383,7 @@ pub fn simulate_batch<'py>(
 ///
 /// Raises what `simulate` raises if a run fails.
 #[pyfunction]
-#[pyo3(signature = (job, repeats = Count(1)))]
+#[pyo3(signature = (job, repeats = Count(1)), text_signature = "(job, repeats=1)")]
 pub fn step_latencies<'py>(
     py: Python<'py>,
     job: Bound<'py, PyJob>,

@@ -144,7 +144,15 @@ impl ControllerConfig {
         match self {
             Self::Csmc(p) => p.validate(dt),
             Self::Ftsmc(p) => p.validate(dt),
-            Self::Afoftsmc(p) => p.validate(dt),
+            Self::Afoftsmc(p) => {
+                p.validate(dt)?;
+                match p.fractional_kernel {
+                    crate::fractional::FractionalKernel::Soe => {
+                        crate::fractional::check_soe_order(p.lambda)
+                    }
+                    crate::fractional::FractionalKernel::Exact => Ok(()),
+                }
+            }
         }
     }
 

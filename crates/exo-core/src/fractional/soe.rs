@@ -299,13 +299,7 @@ impl<const C: usize> SoeOperator<C> {
     /// [`Error::InvalidLength`] for `memory` outside `1..=MAX_MEMORY` or `window == 0`.
     pub fn with_window(lambda: f64, memory: usize, h: f64, window: usize) -> Result<Self, Error> {
         check::positive("h", h)?;
-        if !(lambda.is_finite() && lambda > -2.0 && lambda < 1.0) {
-            return Err(Error::InvalidParam {
-                name: "lambda",
-                value: lambda,
-                expected: "-2 < lambda < 1 for the sum-of-exponentials kernel",
-            });
-        }
+        check_soe_order(lambda)?;
         if memory == 0 || memory > MAX_MEMORY {
             return Err(Error::InvalidLength {
                 name: "memory",
@@ -603,6 +597,22 @@ fn advance_moments(
         q[2] + 2.0 * q[1] + q[0] - e_pow[2] * x_out,
         q[3] + 3.0 * q[2] + 3.0 * q[1] + q[0] - e_pow[3] * x_out,
     ]
+}
+
+/// The orders the sum-of-exponentials kernel handles: `−2 < λ < 1` (finite).
+///
+/// # Errors
+/// [`Error::InvalidParam`] (`lambda`) otherwise.
+pub fn check_soe_order(lambda: f64) -> Result<(), Error> {
+    if lambda.is_finite() && lambda > -2.0 && lambda < 1.0 {
+        Ok(())
+    } else {
+        Err(Error::InvalidParam {
+            name: "lambda",
+            value: lambda,
+            expected: "-2 < lambda < 1 for the sum-of-exponentials kernel",
+        })
+    }
 }
 
 #[cfg(test)]

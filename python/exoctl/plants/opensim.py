@@ -1,6 +1,6 @@
 """OpenSim plants: exoctl's Rust controllers driving an OpenSim model, one period at a time.
 
-Two plants, chosen by :attr:`exoctl.Scenario.plant`:
+Two plants, chosen by :attr:`exoctl.Scenario.plant` (registered in :mod:`exoctl.plants`):
 
 - ``"opensim-leg"``: a model built in code from the scenario's plant leg
   (:attr:`Scenario.plant_leg`): ground, a pelvis welded to it (a suspended swing leg, as on
@@ -22,13 +22,16 @@ Both get two ``CoordinateActuator``\\ s as the exoskeleton motors (optimal force
 control value is the joint torque in N·m), driven by ``overrideActuation`` on the Manager's
 own state.
 
-The loop (:meth:`OpenSimPlant.run`), every period ``T``: read ``q`` and ``q̇`` from the
-Manager's state, call :class:`exoctl.Controller` (Rust) through the bindings, set the two
-torques (control plus disturbance) and integrate to exactly ``(k + 1) T``, with one
-persistent ``Manager`` whose storage and analyses are off and OpenSim's logger off. The
-torque is held over the period (zero-order hold, as the built-in plants). Before every
-run, :meth:`OpenSimPlant.check_timing` proves from the initial state that the torque set at
-step ``k`` acts during step ``k``.
+An :class:`OpenSimPlant` is a plant object (``reset(x0)``, ``step(tau) -> x``) that the Rust
+runner drives like its own plants, so safety limits, divergence checks, the joint-range
+stop, partial results and Ctrl-C are the same. Every period ``T`` the runner computes the
+torque in Rust and calls :meth:`OpenSimPlant.step`, which sets the two torques (control
+plus disturbance) on the Manager's state, integrates to exactly ``(k + 1) T`` with one
+persistent ``Manager`` (storage, analyses and OpenSim's logger off) and returns ``q`` and
+``q̇``. The torque is held over the period (zero-order hold, as the built-in plants).
+At every :meth:`OpenSimPlant.reset` of a plant built for a scenario
+(:func:`plant_for`), :meth:`OpenSimPlant.check_timing` proves from the initial state that
+the torque set at step ``k`` acts during step ``k``.
 
 ``opensim`` is an optional dependency (``pip install "exoctl[opensim]"``); it is imported
 only when an OpenSim plant is built, and its absence raises
@@ -49,10 +52,10 @@ import numpy as np
 from numpy.typing import NDArray
 
 from exoctl import _core
-from exoctl.scenario import LegParams, Scenario
+from exoctl._core import LegParams
 
 if TYPE_CHECKING:
-    from exoctl.simulation import Result
+    from exoctl.scenario import Scenario
 
 __all__ = [
     "HUMAN_ACCURACY",
@@ -65,14 +68,13 @@ __all__ = [
     "TimingCheck",
     "build_human_model",
     "build_leg_model",
-    "disturbance_series",
     "extract_leg",
     "human_model_path",
-    "simulate_opensim",
+    "plant_for",
     "subject01_leg",
 ]
 
-#: The plant names this module serves (see :data:`exoctl.scenario.PLANTS`).
+#: The plant names this module serves (registered in :mod:`exoctl.plants`).
 OPENSIM_PLANTS = ("opensim-leg", "opensim-human")
 #: How to get the optional dependency.
 INSTALL_HINT = 'pip install "exoctl[opensim]"  (installs opensim==4.6 from PyPI)'
@@ -142,7 +144,7 @@ def human_model_path() -> Path:
 # --------------------------------------------------------------------------- models
 
 
-def build_leg_model(leg: _core.Leg) -> Any:
+def build_leg_model(leg: LegParams) -> Any:
     """Build the ``opensim-leg`` model: exo-core's two-link leg as an OpenSim model.
 
     Parameters
@@ -459,9 +461,11 @@ class TimingCheck:
 class OpenSimPlant:
     """An OpenSim model stepped one control period at a time.
 
-    Build with :meth:`leg` or :meth:`human`. :meth:`reset` sets the state, :meth:`state`
-    reads ``x = (q1, q2, q̇1, q̇2)``, :meth:`step` applies a torque and integrates one
-    period; :meth:`run` is the closed loop with an :class:`exoctl.Controller`.
+    Build with :meth:`leg` or :meth:`human` (or :func:`plant_for` a scenario). :meth:`reset`
+    sets the state, :meth:`step` applies a torque, integrates one period and returns the
+    new ``x = (q1, q2, q̇1, q̇2)``, :meth:`state` reads it: the plant protocol of
+    :mod:`exoctl.plants`, so ``exoctl.simulate(scenario, plant=OpenSimPlant.human())``
+    runs it.
 
     Parameters
     ----------
@@ -476,10 +480,19 @@ class OpenSimPlant:
     passive_muscles : bool
         Start every muscle at its minimum activation (the steady state under zero
         excitation) and equilibrate fibre and tendon at each :meth:`reset`.
+    nominal : exoctl.LegParams, optional
+        The controller's leg: with it, every :meth:`reset` runs :meth:`check_timing` and
+        raises :class:`exoctl.ExoError` if the check fails.
     """
 
     def __init__(
-        self, model: Any, *, dt: float, accuracy: float, passive_muscles: bool = False
+        self,
+        model: Any,
+        *,
+        dt: float,
+        accuracy: float,
+        passive_muscles: bool = False,
+        nominal: LegParams | None = None,
     ) -> None:
         self._osim = osim = _opensim()
         self.dt = float(dt)
@@ -500,10 +513,13 @@ class OpenSimPlant:
         self._manager: Any = None
         self._initial: Any = None
         self.k = 0
+        self.nominal = nominal
+        #: The last start-up timing check (see :meth:`check_timing`).
+        self.timing: TimingCheck | None = None
 
     @classmethod
     def leg(
-        cls, leg: _core.Leg, *, dt: float = 0.001, accuracy: float = LEG_ACCURACY
+        cls, leg: LegParams, *, dt: float = 0.001, accuracy: float = LEG_ACCURACY
     ) -> OpenSimPlant:
         """The ``opensim-leg`` plant for `leg` (see :func:`build_leg_model`)."""
         return cls(build_leg_model(leg), dt=dt, accuracy=accuracy)
@@ -560,6 +576,14 @@ class OpenSimPlant:
             self.model.equilibrateMuscles(state)
         self._initial = state
         self._restart()
+        if self.nominal is not None:
+            self.timing = check = self.check_timing(self.nominal)
+            if not check.ok:
+                raise _core.ExoError(
+                    "OpenSim timing self-check failed: the torque set at step k does not "
+                    f"act over step k as a held torque (ratio dq/(T dqd) = {check.ratio}, "
+                    f"expected 0.5; dqd = {check.dqd}, nominal {check.expected_dqd})"
+                )
 
     def _restart(self) -> None:
         if self._manager is None:
@@ -588,20 +612,28 @@ class OpenSimPlant:
         """Simulation time of the current state, s."""
         return float(self._manager.getState().getTime())
 
-    def step(self, tau: Sequence[float]) -> None:
-        """Hold torque ``tau = (τ_hip, τ_knee)`` (N·m) over one period and integrate it.
+    def step(self, tau: Sequence[float]) -> X4:
+        """Hold torque ``tau = (τ_hip, τ_knee)`` (N·m) over one period, integrate it and
+        return the new state ``(q1, q2, q̇1, q̇2)``.
 
         The torque is set on the Manager's own state, then the Manager integrates to
-        exactly ``(k + 1) T``.
+        exactly ``(k + 1) T``. OpenSim's integrator failing raises its ``RuntimeError``
+        (in a run: :class:`exoctl.PlantError` with it as the cause).
         """
-        self._require_reset()
-        st = self._manager.getState()
-        self._motors[0].setOverrideActuation(st, float(tau[0]))
-        self._motors[1].setOverrideActuation(st, float(tau[1]))
+        manager = self._manager
+        if manager is None:
+            self._require_reset()
+        st = manager.getState()
+        hip_motor, knee_motor = self._motors
+        hip_motor.setOverrideActuation(st, float(tau[0]))
+        knee_motor.setOverrideActuation(st, float(tau[1]))
         self.k += 1
-        self._manager.integrate(self.k * self.dt)
+        manager.integrate(self.k * self.dt)
+        st = manager.getState()
+        hip, knee = self._coords
+        return (hip.getValue(st), knee.getValue(st), hip.getSpeedValue(st), knee.getSpeedValue(st))
 
-    def check_timing(self, nominal: _core.Leg, probe: float = PROBE_TORQUE) -> TimingCheck:
+    def check_timing(self, nominal: LegParams, probe: float = PROBE_TORQUE) -> TimingCheck:
         """Prove that the torque set at step ``k`` acts during step ``k`` (:class:`TimingCheck`).
 
         Runs from the state of the last :meth:`reset` and restores it afterwards.
@@ -641,144 +673,14 @@ class OpenSimPlant:
 
         return TimingCheck((probe, probe), pair(dq), pair(dqd), pair(ratio), pair(expected), ok)
 
-    def run(
-        self,
-        controller: _core.Controller,
-        reference: Sequence[X4],
-        disturbance: Sequence[tuple[float, float]],
-    ) -> dict[str, Array]:
-        """The closed loop from the current state: ``N = len(reference) - 1`` periods.
-
-        Step ``k``: ``x = state()``, ``(u, s) = controller.step(x, reference[k],
-        reference[k + 1])``, hold ``u + disturbance[k]`` over one period.
-
-        Parameters
-        ----------
-        controller : exoctl.Controller
-            Stepped once per period.
-        reference : sequence of N + 1 tuples of 4 floats
-            ``x_d(k) = (q1, q2, q̇1, q̇2)``.
-        disturbance : sequence of N pairs of floats
-            External torque ``ξ(k)`` added to the control torque, N·m.
-
-        Returns
-        -------
-        dict
-            ``t`` (N,) and ``q, qd, q_ref, qd_ref, tau, s, disturbance`` of shape (2, N),
-            as ``exoctl._core.simulate`` returns them.
-
-        Raises
-        ------
-        DivergenceError
-            If the state, torque or sliding variable stops being finite, or OpenSim's
-            integrator fails; ``partial`` holds the steps done.
-        """
-        self._require_reset()
-        n = len(reference) - 1
-        manager = self._manager
-        hip, knee = self._coords
-        motor_hip, motor_knee = self._motors
-        step = controller.step
-        dt = self.dt
-        xs: list[X4] = []
-        us: list[tuple[float, float]] = []
-        ss: list[tuple[float, float]] = []
-        k0 = self.k
-        isfinite = math.isfinite
-        for k in range(n):
-            st = manager.getState()
-            x = (hip.getValue(st), knee.getValue(st), hip.getSpeedValue(st), knee.getSpeedValue(st))
-            # One sum is finite exactly when every term is (NaN and inf propagate; an
-            # overflow needs values near 1e308, a divergence anyway).
-            if not isfinite(x[0] + x[1] + x[2] + x[3]):
-                raise self._diverged(k, xs, us, ss, reference, disturbance, "state")
-            u, s = step(x, reference[k], reference[k + 1])
-            if not isfinite(u[0] + u[1] + s[0] + s[1]):
-                raise self._diverged(k, xs, us, ss, reference, disturbance, "torque")
-            xs.append(x)
-            us.append(u)
-            ss.append(s)
-            d = disturbance[k]
-            motor_hip.setOverrideActuation(st, u[0] + d[0])
-            motor_knee.setOverrideActuation(st, u[1] + d[1])
-            try:
-                manager.integrate((k0 + k + 1) * dt)
-            except RuntimeError as exc:
-                raise self._diverged(k + 1, xs, us, ss, reference, disturbance, str(exc)) from None
-        self.k = k0 + n
-        return self._arrays(xs, us, ss, reference, disturbance)
-
-    def _arrays(
-        self,
-        xs: Sequence[X4],
-        us: Sequence[tuple[float, float]],
-        ss: Sequence[tuple[float, float]],
-        reference: Sequence[X4],
-        disturbance: Sequence[tuple[float, float]],
-    ) -> dict[str, Array]:
-        n = len(xs)
-        x = np.array(xs, dtype=np.float64).reshape(n, 4).T
-        r = np.array(reference[:n], dtype=np.float64).reshape(n, 4).T
-        return {
-            "t": np.arange(n, dtype=np.float64) * self.dt,
-            "q": np.ascontiguousarray(x[:2]),
-            "qd": np.ascontiguousarray(x[2:]),
-            "q_ref": np.ascontiguousarray(r[:2]),
-            "qd_ref": np.ascontiguousarray(r[2:]),
-            "tau": np.array(us, dtype=np.float64).reshape(n, 2).T.copy(),
-            "s": np.array(ss, dtype=np.float64).reshape(n, 2).T.copy(),
-            "disturbance": np.array(disturbance[:n], dtype=np.float64).reshape(n, 2).T.copy(),
-        }
-
-    def _diverged(
-        self,
-        k: int,
-        xs: Sequence[X4],
-        us: Sequence[tuple[float, float]],
-        ss: Sequence[tuple[float, float]],
-        reference: Sequence[X4],
-        disturbance: Sequence[tuple[float, float]],
-        what: str,
-    ) -> _core.DivergenceError:
-        t = k * self.dt
-        err = _core.DivergenceError(
-            f"OpenSim co-simulation diverged at step {k} (t = {t:.3f} s): {what}"
-        )
-        err.step = k
-        err.t = t
-        err.partial = self._arrays(xs, us, ss, reference, disturbance)
-        return err
-
 
 # --------------------------------------------------------------------------- scenario
 
 
-def disturbance_series(scenario: Scenario) -> list[tuple[float, float]]:
-    """The external torque ``ξ(k)``, ``k = 0..N-1``, as the built-in runner applies it.
-
-    Parameters
-    ----------
-    scenario : Scenario
-
-    Returns
-    -------
-    list of (float, float)
-        ``[A sin k, -A sin k]`` (``"paper"``), ``[A sin(2π f k T), -A sin(2π f k T)]``
-        (``"sin_time"``) or zeros (``"none"``), N·m.
-    """
-    spec = scenario.disturbance
-    xi = _core.disturbance_series(
-        kind=spec.kind,
-        amplitude=spec.amplitude,
-        frequency=spec.frequency,
-        steps=scenario.n_steps,
-        dt=scenario.dt,
-    )
-    return [(float(a), float(b)) for a, b in xi.T]
-
-
 def plant_for(scenario: Scenario, *, accuracy: float | None = None) -> OpenSimPlant:
-    """Build the OpenSim plant a scenario names (not yet reset).
+    """Build the OpenSim plant a scenario names (the plant registry's factory).
+
+    The plant checks its timing at every reset against the scenario's nominal leg.
 
     Parameters
     ----------
@@ -791,80 +693,21 @@ def plant_for(scenario: Scenario, *, accuracy: float | None = None) -> OpenSimPl
     -------
     OpenSimPlant
     """
+    nominal = scenario.leg.build()
     if scenario.plant == "opensim-leg":
-        return OpenSimPlant.leg(
+        plant = OpenSimPlant.leg(
             scenario.plant_leg.build(),
             dt=scenario.dt,
             accuracy=LEG_ACCURACY if accuracy is None else accuracy,
         )
+        plant.nominal = nominal
+        return plant
     if scenario.plant == "opensim-human":
-        return OpenSimPlant.human(
+        plant = OpenSimPlant.human(
             dt=scenario.dt, accuracy=HUMAN_ACCURACY if accuracy is None else accuracy
         )
+        plant.nominal = nominal
+        return plant
     raise _core.ConfigError(
         f"plant {scenario.plant!r} is not an OpenSim plant ({', '.join(OPENSIM_PLANTS)})"
     )
-
-
-def simulate_opensim(
-    scenario: Scenario,
-    *,
-    accuracy: float | None = None,
-    plant: OpenSimPlant | None = None,
-) -> Result:
-    """Run a scenario against its OpenSim plant; :func:`exoctl.simulate` calls this.
-
-    Parameters
-    ----------
-    scenario : Scenario
-        ``plant`` is ``"opensim-leg"`` or ``"opensim-human"``.
-    accuracy : float, optional
-        Integrator accuracy; default :data:`LEG_ACCURACY` / :data:`HUMAN_ACCURACY`.
-    plant : OpenSimPlant, optional
-        Run against this plant instead of the one `scenario` names (e.g.
-        ``OpenSimPlant.human(muscles=False)``); it is reset to the scenario's initial state.
-        `accuracy` is then ignored.
-
-    Returns
-    -------
-    Result
-        The same arrays as the built-in plants.
-
-    Raises
-    ------
-    OpenSimNotInstalledError
-        If ``opensim`` cannot be imported.
-    ConfigError
-        For invalid controller parameters.
-    ExoError
-        If the start-up timing check fails.
-    DivergenceError
-        As :func:`exoctl.simulate`.
-    """
-    from exoctl.simulation import Result, reference_trajectory
-
-    q_ref, qd_ref = reference_trajectory(scenario)
-    reference: list[X4] = [
-        (float(a), float(b), float(c), float(d))
-        for a, b, c, d in zip(q_ref[0], q_ref[1], qd_ref[0], qd_ref[1], strict=True)
-    ]
-    x0 = tuple(np.asarray(reference[0]) - np.asarray(scenario.initial_error))
-    leg = scenario.leg.build()
-    try:
-        controller = _core.Controller(
-            scenario.controller, scenario.core_params(), leg=leg, dt=scenario.dt
-        )
-    except _core.ConfigError as exc:
-        raise _core.ConfigError(f"controller {scenario.controller!r}: {exc}") from None
-    if plant is None:
-        plant = plant_for(scenario, accuracy=accuracy)
-    plant.reset(x0)
-    check = plant.check_timing(leg)
-    if not check.ok:
-        raise _core.ExoError(
-            f"OpenSim timing self-check failed: the torque set at step k does not act over "
-            f"step k as a held torque (ratio dq/(T dqd) = {check.ratio}, expected 0.5; "
-            f"dqd = {check.dqd}, nominal {check.expected_dqd})"
-        )
-    arrays = plant.run(controller, reference, disturbance_series(scenario))
-    return Result.from_arrays(scenario, arrays)
