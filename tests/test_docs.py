@@ -34,3 +34,35 @@ def test_reliability_tables_are_what_the_script_prints() -> None:
     assert len(tables) == 2
     for table in tables:
         assert table in doc, "docs/reliability.md is stale: rerun scripts/bad_inputs.py"
+
+
+def _python_blocks(text: str) -> list[str]:
+    blocks, inside, current = [], False, []
+    for line in text.splitlines():
+        if line.strip() == "```python":
+            inside, current = True, []
+        elif inside and line.strip() == "```":
+            inside = False
+            blocks.append("\n".join(current))
+        elif inside:
+            current.append(line)
+    return blocks
+
+
+def test_plants_doc_examples_run(tmp_path, monkeypatch) -> None:
+    # The "bring your own simulator" page runs as written, in one module namespace (its
+    # registry example names `module:function`, so the module must be importable).
+    import importlib
+
+    from exoctl import plants
+
+    code = "\n\n".join(_python_blocks((REPO / "docs" / "plants.md").read_text(encoding="utf-8")))
+    assert "class DampedLeg" in code and "plants.register" in code
+    (tmp_path / "doc_plants_example.py").write_text(code, encoding="utf-8")
+    monkeypatch.syspath_prepend(str(tmp_path))
+    try:
+        module = importlib.import_module("doc_plants_example")
+        assert module.res.n_steps == 500
+    finally:
+        plants._REGISTRY.pop("damped-leg", None)
+        sys.modules.pop("doc_plants_example", None)

@@ -40,6 +40,7 @@ import tomli_w
 from exoctl import _core, plants
 from exoctl import _validate as v
 from exoctl._codec import from_table, prefixed, to_table
+from exoctl._io import atomic_write
 from exoctl._core import DEFAULT_SUBSTEPS, LegParams
 from exoctl._validate import config_error
 from exoctl.reference import (
@@ -798,8 +799,6 @@ class Scenario:
         path : str or Path
             Destination file.
         """
-        from exoctl._io import atomic_write
-
         atomic_write(Path(path), self.to_toml())
 
     @classmethod

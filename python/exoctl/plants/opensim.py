@@ -8,7 +8,7 @@ Two plants, chosen by :attr:`exoctl.Scenario.plant` (registered in :mod:`exoctl.
   (coordinate ``hip_flexion_r``) and the shank + foot ``tibia_r`` on the knee ``PinJoint``
   (``knee_angle_r``). Each body's COM lies at ``lc`` along its body frame's -y axis, its
   inertia about the COM is ``i`` about z, and the knee frame sits at ``l1`` along the thigh's
-  -y axis: the same model as exo-core's :class:`exoctl.Leg`, so this plant checks the
+  -y axis: the same model as exo-core's :class:`exoctl.LegParams`, so this plant checks the
   co-simulation loop against the built-in plant.
 - ``"opensim-human"``: OpenSim's subject01 (gait10dof18musc, 72.6 kg, the paper's subject;
   bundled as ``exoctl/data/subject01.osim``). The pelvis and every coordinate except
@@ -149,7 +149,7 @@ def build_leg_model(leg: LegParams) -> Any:
 
     Parameters
     ----------
-    leg : exoctl.Leg
+    leg : exoctl.LegParams
         Segment parameters (inertias about each COM) and gravity.
 
     Returns
@@ -640,7 +640,7 @@ class OpenSimPlant:
 
         Parameters
         ----------
-        nominal : exoctl.Leg
+        nominal : exoctl.LegParams
             The controller's leg, for :attr:`TimingCheck.expected_dqd`.
         probe : float
             Probe torque at both joints, N·m.
