@@ -129,7 +129,8 @@ def test_replace_returns_a_validated_copy() -> None:
             r"Scenario.plant: unknown plant 'rk4': expected one of 'continuous', 'discrete', "
             r"'opensim-leg', 'opensim-human'",
         ),
-        ({"substeps": 0}, r"Scenario.substeps must be >= 1, got 0"),
+        ({"substeps": 0}, r"Scenario: invalid parameter `substeps` = 0: expected an integer in 1"),
+        ({"substeps": 2**63}, r"Scenario: invalid parameter `substeps`"),
         ({"substeps": 2.0}, r"Scenario.substeps must be an integer, got 2.0 \(float\)"),
         ({"dt": 0.0}, r"Scenario: invalid parameter `dt` = 0: expected a finite number > 0"),
         ({"dt": float("nan")}, r"Scenario.dt must be finite"),

@@ -531,9 +531,7 @@ class Scenario:
             entry = plants.get(self.plant)
         except _core.ConfigError as exc:
             raise prefixed("Scenario.plant:", exc) from None
-        object.__setattr__(
-            self, "substeps", v.integer("Scenario.substeps", self.substeps, minimum=1)
-        )
+        object.__setattr__(self, "substeps", v.integer("Scenario.substeps", self.substeps))
         if entry.in_core:
             _core_checked("Scenario:", _core.check_plant, self.plant, self.substeps)
         for name, cls in (

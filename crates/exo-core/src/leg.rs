@@ -189,6 +189,33 @@ impl LegParams {
                 max: MAX_MASS_MATRIX_CONDITION,
             });
         }
+        self.check_derived()
+    }
+
+    /// What the models derive from the parameters must be finite too: values that pass
+    /// their own range (a mass of 5e-324 kg, g = 1e308 m/s²) can still make `M(q)⁻¹` or
+    /// the gravity torque overflow, and a controller built on them would return NaN from
+    /// finite inputs.
+    fn check_derived(&self) -> Result<(), Error> {
+        let overflow = |name: &'static str, value: f64| Error::InvalidParam {
+            name,
+            value,
+            expected: "parameters whose derived M(q), M(q)^-1 and gravity torque are finite",
+        };
+        for c in [1.0, -1.0, 0.0] {
+            let m = self.mass_matrix_from_cos(c);
+            let det = m.determinant();
+            let inverse_finite = det.is_normal()
+                && det > 0.0
+                && m.iter().all(|v| v.is_finite() && (v / det).is_finite());
+            if !inverse_finite {
+                return Err(overflow("mass matrix determinant", det));
+            }
+        }
+        let (a, b) = self.gravity_coefficients();
+        if !(a.is_finite() && b.is_finite() && (a + b).is_finite()) {
+            return Err(overflow("g", self.g));
+        }
         Ok(())
     }
 
@@ -443,6 +470,23 @@ pub(crate) fn solve2(a: &Matrix2<f64>, b: &Vector2<f64>) -> Vector2<f64> {
 #[cfg(test)]
 mod scale_tests {
     use super::*;
+
+    #[test]
+    fn derived_overflow_is_refused() {
+        let p = LegParams::paper_subject();
+        let tiny = 5e-324;
+        let all_tiny = LegParams {
+            m1: tiny,
+            m2: tiny,
+            i1: tiny,
+            i2: tiny,
+            ..p
+        };
+        assert!(all_tiny.validate().is_err());
+        assert!(LegParams { g: 1e308, ..p }.validate().is_err());
+        assert!(LegParams { m1: 1e308, ..p }.validate().is_err());
+        assert!(p.validate().is_ok());
+    }
 
     #[test]
     fn scaling_by_one_is_the_leg_and_factors_act_where_documented() {

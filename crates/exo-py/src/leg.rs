@@ -209,7 +209,7 @@ impl PyLeg {
     fn __repr__(&self) -> String {
         let p = &self.0;
         format!(
-            "LegParams(m1={}, m2={}, l1={}, l2={}, lc1={}, lc2={}, i1={}, i2={}, g={})",
+            "LegParams(m1={:?}, m2={:?}, l1={:?}, l2={:?}, lc1={:?}, lc2={:?}, i1={:?}, i2={:?}, g={:?})",
             p.m1, p.m2, p.l1, p.l2, p.lc1, p.lc2, p.i1, p.i2, p.g
         )
     }
