@@ -11,119 +11,19 @@ instead (:func:`exoctl.opensim_plant.simulate_opensim`) and return the same
 
 from __future__ import annotations
 
-from collections.abc import Mapping, Sequence
-from dataclasses import dataclass
+from collections.abc import Sequence
 from typing import Any, Literal, overload
 
 import numpy as np
 from numpy.typing import NDArray
 
 from exoctl import _core
-from exoctl._validate import readonly
+from exoctl.result import SERIES, Result
 from exoctl.scenario import Scenario
 
 __all__ = ["SERIES", "Result", "reference_trajectory", "simulate", "simulate_batch"]
 
-#: The per-step series of a run, each of shape (2, N), in this order.
-SERIES = ("q", "qd", "q_ref", "qd_ref", "tau", "s", "disturbance")
-
 Array = NDArray[np.float64]
-
-
-@dataclass(frozen=True, eq=False)
-class Result:
-    """The samples of one closed-loop run. Time is the last axis; arrays are read-only.
-
-    Sample ``k`` is at time ``t[k] = k * dt``, ``k = 0..N-1``.
-
-    Raises
-    ------
-    ValueError
-        If ``t`` is not 1-D or a series does not have shape ``(2, len(t))``.
-
-    Attributes
-    ----------
-    scenario : Scenario
-        The scenario that was run.
-    t : ndarray, shape (N,)
-        Time, s.
-    q, qd : ndarray, shape (2, N)
-        Joint angles (rad) and velocities (rad/s): ``[0]`` hip, ``[1]`` knee.
-    q_ref, qd_ref : ndarray, shape (2, N)
-        Reference angles and velocities.
-    tau : ndarray, shape (2, N)
-        Control torque ``u(k)`` applied from ``t_k`` to ``t_{k+1}``, N·m.
-    s : ndarray, shape (2, N)
-        The controller's sliding variable ``s(k)``.
-    disturbance : ndarray, shape (2, N)
-        External torque ``xi(k)`` added to the plant input, N·m.
-    """
-
-    scenario: Scenario
-    t: Array
-    q: Array
-    qd: Array
-    q_ref: Array
-    qd_ref: Array
-    tau: Array
-    s: Array
-    disturbance: Array
-
-    def __post_init__(self) -> None:
-        t = np.ascontiguousarray(self.t, dtype=np.float64)
-        if t.ndim != 1:
-            raise ValueError(f"Result.t must be 1-D, got shape {t.shape}")
-        object.__setattr__(self, "t", readonly(t))
-        for name in SERIES:
-            a = np.ascontiguousarray(getattr(self, name), dtype=np.float64)
-            if a.shape != (2, t.shape[0]):
-                raise ValueError(f"Result.{name} must have shape (2, {t.shape[0]}), got {a.shape}")
-            object.__setattr__(self, name, readonly(a))
-
-    @classmethod
-    def from_arrays(cls, scenario: Scenario, arrays: Mapping[str, Array]) -> Result:
-        """Wrap the dict returned by ``exoctl._core.simulate`` (or a ``.partial`` one).
-
-        Parameters
-        ----------
-        scenario : Scenario
-            The scenario that produced the arrays.
-        arrays : mapping
-            Keys ``"t"`` and :data:`SERIES`; other keys are ignored.
-
-        Returns
-        -------
-        Result
-
-        Raises
-        ------
-        ValueError
-            If a key is missing or a shape is wrong.
-        """
-        missing = [k for k in ("t", *SERIES) if k not in arrays]
-        if missing:
-            raise ValueError(f"simulation output lacks {', '.join(missing)}")
-        return cls(scenario, arrays["t"], *(arrays[k] for k in SERIES))
-
-    @property
-    def n_steps(self) -> int:
-        """Number of samples N."""
-        return int(self.t.shape[0])
-
-    @property
-    def e(self) -> Array:
-        """Tracking error ``q_ref - q``, shape (2, N), rad."""
-        return self.q_ref - self.q
-
-    @property
-    def ed(self) -> Array:
-        """Velocity tracking error ``qd_ref - qd``, shape (2, N), rad/s."""
-        return self.qd_ref - self.qd
-
-    @property
-    def controller(self) -> str:
-        """Name of the controller that was run."""
-        return self.scenario.controller
 
 
 def reference_trajectory(scenario: Scenario) -> tuple[Array, Array]:
