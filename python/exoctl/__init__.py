@@ -27,7 +27,9 @@ from exoctl._core import (
     Leg,
     __version__,
     controller_defaults,
+    controller_params,
 )
+from exoctl.result import Result
 from exoctl.scenario import (
     DisturbanceSpec,
     ExoLinks,
@@ -38,7 +40,7 @@ from exoctl.scenario import (
     ReferenceSpec,
     Scenario,
 )
-from exoctl.simulation import Result, simulate, simulate_batch
+from exoctl.simulation import simulate, simulate_batch
 
 __all__ = [
     "ConfigError",
@@ -58,6 +60,7 @@ __all__ = [
     "Scenario",
     "__version__",
     "controller_defaults",
+    "controller_params",
     "metrics",
     "reference",
     "simulate",

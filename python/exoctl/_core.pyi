@@ -21,6 +21,7 @@ __all__ = [
     "batch_threads",
     "check_controller",
     "controller_defaults",
+    "controller_params",
     "disturbance_series",
     "exoskeleton_limits",
     "integrate",
@@ -134,8 +135,9 @@ class Controller:
     def params(self) -> dict[str, _ParamValue]: ...
 
 def controller_defaults(name: str) -> dict[str, _ParamValue]:
-    """Every parameter of controller `name` ("csmc", "ftsmc", "afoftsmc") with its default.
+    """Every parameter of controller `name` with its default.
 
+    `name` is "csmc", "ftsmc" or "afoftsmc", in any case ("AFOFTSMC" and "Csmc" work).
     Per-joint parameters are ``[hip, knee]`` lists (a single number sets both). String
     choices: FTSMC ``law`` = "consistent" | "literal"; AFOFTSMC ``fractional_at`` =
     "next" | "current" and ``fractional_kernel`` = "exact" (default: the paper's
@@ -143,6 +145,63 @@ def controller_defaults(name: str) -> dict[str, _ParamValue]:
     samples exact, older weights compressed into a sum of exponentials: O(1) in memory
     per step, weights within about 1e-9 relative of the exact ones, needs
     -2 < lambda < 1; worth it for memories of about 1000 samples and more).
+
+    Every parameter's unit, meaning and equation in the paper (the core's one table:
+    :func:`controller_params` returns it with the defaults, ``exoctl params NAME`` prints
+    it; tests/test_params.py checks that this list matches it):
+
+    csmc
+        ``c`` : 1/s, eq. (50)
+            surface slopes c of s = c e + de/dt
+        ``q_c`` : 1/s, eq. (49)
+            reaching rates of (1 - q_c T) s; not in the paper, default AFOFTSMC's sigma
+        ``eps`` : rad/s^2, eq. (49)
+            switching gains of the eps T sgn(s) term
+    ftsmc
+        ``c1`` : 1/s, eq. (52)
+            linear slopes of s = c1 e + de/dt + c2 |e|^alpha sgn(e)
+        ``c2`` : rad^(1-alpha)/s, eq. (52)
+            terminal gains of the surface's |e|^alpha sgn(e) term
+        ``alpha`` : 1, eq. (52)
+            terminal exponent in (0, 1); not in the paper, default AFOFTSMC's beta
+        ``q_c`` : 1/s, eq. (51)
+            reaching rates of (1 - q_c T) s; not in the paper, default as CSMC
+        ``eps`` : rad/s^2, eq. (51)
+            switching gains of the eps T sgn(s) term
+        ``law`` : -, eq. (51)
+            "consistent": law derived from (52); "literal": (51) as printed (anti-stable)
+    afoftsmc
+        ``c1`` : 1/s, eq. (15)
+            linear slopes of s = c1 e + de/dt + c2 D^lambda[|e|^beta sgn(e)]
+        ``c2`` : rad^(1-beta)·s^(lambda-1), eq. (15)
+            gains of the surface's fractional term
+        ``lambda`` : 1, eq. (11), (15)
+            order of the Grünwald-Letnikov operator D^lambda (< 0: an integral)
+        ``beta`` : 1, eq. (15)
+            terminal exponent q/p, q and p odd, 0 < beta < 1 ("3/5" accepted)
+        ``eps`` : rad/s, eq. (19)
+            adaptation width of P = 1 - exp(-(s/eps)^(2m)); large eps: nearly dead-beat
+        ``m`` : 1, eq. (19)
+            adaptation exponent of P = 1 - exp(-(s/eps)^(2m))
+        ``delta`` : (rad/s)^(-alpha)/s, eq. (19)
+            gain of Phi = delta |s| in the reaching term T P Phi |s|^alpha sgn(s)
+        ``sigma`` : 1/s, eq. (19)
+            reaching rates of Q = 1 - sigma T (needs 0 < sigma T < 1)
+        ``alpha`` : 1, eq. (19)
+            reaching exponent in (0, 1) of the |s|^alpha sgn(s) term
+        ``memory`` : samples, eq. (13)
+            memory length L of D^lambda; not in the paper, default from scripts/sweep_memory.py
+        ``fractional_at`` : -, eq. (18)
+            step of D^lambda in u_eq: "next" (k+1, obeys (19) exactly) or "current" (k)
+        ``fractional_kernel`` : -, eq. (13)
+            "exact": the finite GL sum, O(L) per step; "soe": exponential sum, O(1) in L
+    """
+
+def controller_params(name: str) -> list[dict[str, Any]]:
+    """Every parameter of controller `name` (any case), in order, as dicts with keys
+    ``name``, ``default`` (as in :func:`controller_defaults`), ``unit`` (SI; "1" for
+    dimensionless numbers, "-" for string choices), ``meaning`` (one line) and
+    ``equation`` (the paper's equation numbers, e.g. "(19)").
     """
 
 def disturbance_series(

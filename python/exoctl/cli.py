@@ -35,6 +35,7 @@ import numpy as np
 
 from exoctl import __version__, metrics, paper
 from exoctl import bench as _bench
+from exoctl import parameters as _parameters
 from exoctl._core import ConfigError, DivergenceError
 from exoctl._io import atomic_write
 from exoctl.scenario import CONTROLLERS, PLANTS, Scenario
@@ -83,6 +84,7 @@ def _parser() -> argparse.ArgumentParser:
     r.add_argument("--out", type=Path, default=None, help="output directory (default out/STEM)")
 
     _bench.add_subparser(sub)
+    _parameters.add_subparser(sub)
     return parser
 
 
@@ -261,7 +263,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         The exit status (see the module docstring).
     """
     args = _parser().parse_args(argv)
-    command = {"paper": _cmd_paper, "run": _cmd_run, "bench": _bench.command}[args.command]
+    commands = {"paper": _cmd_paper, "run": _cmd_run, "bench": _bench.command}
+    command = {**commands, "params": _parameters.command}[args.command]
     try:
         return command(args)
     except _FailureError as exc:

@@ -752,7 +752,9 @@ class Scenario:
     )
 
     def __post_init__(self) -> None:
-        v.choice("Scenario.controller", self.controller, CONTROLLERS)
+        # Names are case-insensitive (as in the core): stored lowercase.
+        name = self.controller.lower() if isinstance(self.controller, str) else self.controller
+        object.__setattr__(self, "controller", v.choice("Scenario.controller", name, CONTROLLERS))
         v.choice("Scenario.plant", self.plant, PLANTS)
         object.__setattr__(
             self, "substeps", v.integer("Scenario.substeps", self.substeps, minimum=1)

@@ -23,6 +23,8 @@ mod _core {
     #[pymodule_export]
     use crate::leg::PyLeg;
     #[pymodule_export]
+    use crate::params::controller_params;
+    #[pymodule_export]
     use crate::sim::{
         batch_threads, check_controller, controller_defaults, disturbance_series,
         exoskeleton_limits, integrate, simulate, simulate_batch, step_latencies,
