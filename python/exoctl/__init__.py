@@ -28,7 +28,9 @@ from exoctl._core import (
     PlantError,
     __version__,
     controller_defaults,
+    controller_params,
 )
+from exoctl.result import Result
 from exoctl.scenario import (
     DisturbanceSpec,
     ExoLinks,
@@ -39,7 +41,7 @@ from exoctl.scenario import (
     ReferenceSpec,
     Scenario,
 )
-from exoctl.simulation import Result, job_for, simulate, simulate_batch
+from exoctl.simulation import job_for, simulate, simulate_batch
 
 __all__ = [
     "ConfigError",
@@ -60,6 +62,7 @@ __all__ = [
     "Scenario",
     "__version__",
     "controller_defaults",
+    "controller_params",
     "job_for",
     "metrics",
     "plants",

@@ -40,8 +40,8 @@ import tomli_w
 from exoctl import _core, plants
 from exoctl import _validate as v
 from exoctl._codec import from_table, prefixed, to_table
-from exoctl._io import atomic_write
 from exoctl._core import DEFAULT_SUBSTEPS, LegParams
+from exoctl._io import atomic_write
 from exoctl._validate import config_error
 from exoctl.reference import (
     DEFAULT_HARMONICS,

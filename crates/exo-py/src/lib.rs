@@ -29,6 +29,8 @@ mod _core {
     #[pymodule_export]
     use crate::leg::PyLeg;
     #[pymodule_export]
+    use crate::params::controller_params;
+    #[pymodule_export]
     use crate::sim::{
         batch_threads, check_controller, check_disturbance, check_limits, check_plant,
         controller_defaults, disturbance_series, exoskeleton_limits, integrate, simulate,
