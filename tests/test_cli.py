@@ -23,6 +23,8 @@ from exoctl.scenario import Scenario
 from exoctl.simulation import SERIES
 
 PAPER_FILES = {
+    "fit_report.json",
+    "manifest.json",
     "fig3_tracking.png",
     "fig4_torque.png",
     "fig5_error.png",
@@ -160,6 +162,8 @@ def test_run_a_scenario_file(tmp_path: Path) -> None:
     run = _main("run", str(path), "--out", str(out))
     assert run.status == 0, run.stderr
     assert {p.name for p in out.iterdir()} == {
+        "fit_report.json",
+        "manifest.json",
         "fig3_tracking.png",
         "fig4_torque.png",
         "fig5_error.png",
@@ -190,7 +194,6 @@ def test_run_default_output_directory(tmp_path: Path, monkeypatch: pytest.Monkey
         ("speed = 3\n", 2, "unknown key 'speed'"),
         ('controller = "csmc"\n[params]\nq_c = [1e6, 1e6]\n', 2, "controller 'csmc': .*q_c"),
         ('[reference]\npath = "missing.csv"\n', 2, "cannot read .*missing.csv: No such file"),
-        ('controller = "csmc"\n[params]\nc = [1e9, 1e9]\n', 3, "csmc: simulation diverged at step"),
     ],
 )
 def test_run_bad_input_gives_a_message_and_exit_status(

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 from pathlib import Path
 
 import pytest
@@ -24,6 +25,10 @@ def test_interrupt_keeps_finished_runs(tmp_path: Path, monkeypatch: pytest.Monke
     out = tmp_path / "paper"
     assert cli.main(["paper", "--out", str(out)]) == cli.EXIT_INTERRUPTED
     files = sorted(p.name for p in out.iterdir())
-    assert files == [f"timeseries_{CONTROLLERS[0]}.csv"]
-    text = (out / files[0]).read_text(encoding="utf-8")
+    kept = ["fit_report.json", "manifest.json", "scenario.toml", f"timeseries_{CONTROLLERS[0]}.csv"]
+    assert files == kept
+    manifest = json.loads((out / "manifest.json").read_text(encoding="utf-8"))
+    assert manifest["status"] == "interrupted" and manifest["files"] == kept
+    text = (out / kept[-1]).read_text(encoding="utf-8")
     assert len(text.splitlines()) == 3001  # header + every step of the finished run
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["paper"]  # no temporary sibling

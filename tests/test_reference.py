@@ -78,10 +78,13 @@ def test_load_dispatches_on_extension(tmp_path: Path) -> None:
     [
         ("t,hip,knee\n0,0,0\n1,0,0\n", "line 1: expected the header"),
         ("", "empty file"),
-        ("time_s,hip_flexion_rad,knee_flexion_rad\n0,0,0\n1,abc,0\n", "line 3: could not convert"),
+        (
+            "time_s,hip_flexion_rad,knee_flexion_rad\n0,0,0\n1,abc,0\n",
+            "line 3: hip_flexion_rad is not a number: 'abc'",
+        ),
         ("time_s,hip_flexion_rad,knee_flexion_rad\n0,0,0\n1,0\n", "line 3: expected 3 values"),
         ("time_s,hip_flexion_rad,knee_flexion_rad\n0,0,0\n0,0,0\n", "strictly increasing"),
-        ("time_s,hip_flexion_rad,knee_flexion_rad\n0,0,0\n1,nan,0\n", "hip angle at sample 1"),
+        ("time_s,hip_flexion_rad,knee_flexion_rad\n0,0,0\n1,nan,0\n", "line 3: hip angle is not"),
         ("time_s,hip_flexion_rad,knee_flexion_rad\n0,0,0\n", "at least 2 samples"),
     ],
 )
@@ -148,7 +151,7 @@ def test_sto_in_radians_is_not_converted(tmp_path: Path) -> None:
         (_sto("maybe"), "inDegrees must be 'yes' or 'no'"),
         ("time\thip_flexion_r\tknee_angle_r\n0\t0\t0\n", "no 'endheader' line"),
         (_sto("yes", "0.0\t0.5\n"), "line 8: expected 3 values, got 2"),
-        (_sto("yes", "0.0\tx\t1\n0.1\t1\t1\n"), "line 8: could not convert"),
+        (_sto("yes", "0.0\tx\t1\n0.1\t1\t1\n"), "line 8: hip_flexion_r is not a number: 'x'"),
     ],
 )
 def test_mot_errors(tmp_path: Path, text: str, message: str) -> None:

@@ -1,20 +1,219 @@
-"""Atomic file writes: a temporary file in the destination directory, then ``os.replace``.
+"""File input and output: bounded reads of input files, atomic writes, output sets.
 
-A reader (or a crash) never sees a half-written output file: the destination either keeps
-its old content or gets the complete new one.
+Reading (:func:`read_text`, :func:`read_toml_text`): only regular files (not a FIFO, a
+directory or a device, also not behind a symlink), at most :data:`MAX_REFERENCE_BYTES`
+(64 MiB) for data files and :data:`MAX_SCENARIO_BYTES` (1 MiB) for scenario files, UTF-8
+with or without a byte-order mark. Anything else is a :class:`exoctl.ConfigError` naming
+the file (and the line, for text that is not UTF-8 or TOML nested too deeply); only a
+missing or unreadable file is an :class:`OSError`.
+
+Writing: a temporary file in the destination directory, then ``os.replace``
+(:func:`atomic_write`). A reader (or a crash) never sees a half-written output file: the
+destination either keeps its old content or gets the complete new one.
+:class:`OutputSet` does the same for a whole directory of outputs.
 """
 
 from __future__ import annotations
 
 import contextlib
+import errno
 import functools
 import os
+import shutil
+import stat
 import tempfile
 from collections.abc import Callable, Iterator
 from pathlib import Path
+from types import TracebackType
 from typing import IO, Any
 
-__all__ = ["atomic_save", "atomic_write", "atomic_writer"]
+from exoctl._validate import config_error
+
+__all__ = [
+    "MAX_REFERENCE_BYTES",
+    "MAX_SCENARIO_BYTES",
+    "MAX_TOML_NESTING",
+    "OutputSet",
+    "atomic_save",
+    "atomic_write",
+    "atomic_writer",
+    "read_text",
+    "read_toml_text",
+]
+
+#: Largest reference data file read, bytes (a 10 min trial of 40 columns at 100 Hz in
+#: OpenSim's text format is about 40 MB).
+MAX_REFERENCE_BYTES = 64 * 2**20
+#: Largest scenario file read, bytes (a scenario is a few kB).
+MAX_SCENARIO_BYTES = 2**20
+#: Deepest nesting of arrays and inline tables accepted in a scenario file; a scenario
+#: needs 2. Python's TOML parser recurses per level and would hit the recursion limit.
+MAX_TOML_NESTING = 32
+
+_BOM = b"\xef\xbb\xbf"
+
+
+def _kind(mode: int) -> str:
+    for test, name in (
+        (stat.S_ISDIR, "a directory"),
+        (stat.S_ISFIFO, "a FIFO"),
+        (stat.S_ISCHR, "a character device"),
+        (stat.S_ISBLK, "a block device"),
+        (stat.S_ISSOCK, "a socket"),
+    ):
+        if test(mode):
+            return name
+    return "not a regular file"
+
+
+def read_bytes(path: Path, max_bytes: int) -> bytes:
+    """Read a regular file of at most `max_bytes` bytes.
+
+    Parameters
+    ----------
+    path : Path
+        The file; a symlink is followed, and its target must be a regular file.
+    max_bytes : int
+        Size cap.
+
+    Returns
+    -------
+    bytes
+
+    Raises
+    ------
+    ConfigError
+        If `path` is not a regular file or is larger than `max_bytes`.
+    OSError
+        If it does not exist or cannot be opened.
+    """
+    # O_NONBLOCK: opening a FIFO must not wait for a writer; it has no effect on the
+    # regular files read below. The type is checked on the open descriptor (fstat), so
+    # the file cannot be swapped between the check and the read.
+    fd = os.open(path, os.O_RDONLY | os.O_NONBLOCK | getattr(os, "O_CLOEXEC", 0))
+    try:
+        info = os.fstat(fd)
+    except BaseException:
+        os.close(fd)
+        raise
+    if not stat.S_ISREG(info.st_mode):
+        os.close(fd)
+        raise config_error(f"{path}: {_kind(info.st_mode)}, not a regular file")
+    with os.fdopen(fd, "rb") as f:
+        data = f.read(max_bytes + 1)
+    if len(data) > max_bytes:
+        raise config_error(
+            f"{path}: larger than {max_bytes} bytes ({max_bytes // 2**20} MiB), the limit "
+            "for this kind of file"
+        )
+    return data
+
+
+def read_text(path: str | Path, max_bytes: int = MAX_REFERENCE_BYTES) -> str:
+    """Read a regular text file in UTF-8 (a leading byte-order mark is dropped).
+
+    Parameters
+    ----------
+    path : str or Path
+        The file.
+    max_bytes : int
+        Size cap (default :data:`MAX_REFERENCE_BYTES`).
+
+    Returns
+    -------
+    str
+
+    Raises
+    ------
+    ConfigError
+        If the file is not a regular file, is too large, or is not UTF-8 (the message
+        gives the line and column of the first bad byte).
+    OSError
+        If it does not exist or cannot be opened.
+    """
+    path = Path(path)
+    data = read_bytes(path, max_bytes)
+    if data.startswith(_BOM):
+        data = data[len(_BOM) :]
+    try:
+        return data.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        line = data.count(b"\n", 0, exc.start) + 1
+        column = exc.start - (data.rfind(b"\n", 0, exc.start) + 1) + 1
+        raise config_error(
+            f"{path}: line {line}: not UTF-8 text (byte 0x{data[exc.start]:02x} at "
+            f"column {column}); save the file as UTF-8"
+        ) from None
+
+
+def read_toml_text(path: str | Path) -> str:
+    """Read a scenario file (:func:`read_text` with :data:`MAX_SCENARIO_BYTES`).
+
+    Also refuses arrays and inline tables nested deeper than :data:`MAX_TOML_NESTING`,
+    naming the line, before the TOML parser would hit Python's recursion limit.
+
+    Parameters
+    ----------
+    path : str or Path
+        The TOML file.
+
+    Returns
+    -------
+    str
+
+    Raises
+    ------
+    ConfigError
+        As :func:`read_text`, or for too deep nesting.
+    OSError
+        If the file does not exist or cannot be opened.
+    """
+    text = read_text(path, MAX_SCENARIO_BYTES)
+    line = _too_deep(text, MAX_TOML_NESTING)
+    if line is not None:
+        raise config_error(
+            f"{path}: line {line}: arrays or inline tables nested deeper than "
+            f"{MAX_TOML_NESTING} levels"
+        )
+    return text
+
+
+def _too_deep(text: str, limit: int) -> int | None:
+    """The line where ``[``/``{`` nesting first exceeds `limit` outside strings and comments.
+
+    A table header (``[a]``, ``[[a]]``) counts as nesting too, at most 2 levels.
+    """
+    depth = 0
+    line = 1
+    i, n = 0, len(text)
+    while i < n:
+        c = text[i]
+        if c == "\n":
+            line += 1
+        elif c == "#":
+            end = text.find("\n", i)
+            i = n if end < 0 else end
+            continue
+        elif c in "\"'":
+            quote = c * 3 if text.startswith(c * 3, i) else c
+            j = i + len(quote)
+            while j < n and not text.startswith(quote, j):
+                # Basic strings escape with a backslash; a single-line string ends at the
+                # line's end even if unterminated (the parser reports that).
+                if len(quote) == 1 and text[j] == "\n":
+                    break
+                j += 2 if c == '"' and text[j] == "\\" else 1
+            line += text.count("\n", i, j)
+            i = j if j < n and text[j] == "\n" else j + len(quote)
+            continue
+        elif c in "[{":
+            depth += 1
+            if depth > limit:
+                return line
+        elif c in "]}":
+            depth = max(depth - 1, 0)
+        i += 1
+    return None
 
 
 @contextlib.contextmanager
@@ -79,6 +278,173 @@ def atomic_save(path: Path, save: Callable[[IO[bytes]], None]) -> None:
     """
     with atomic_writer(path, binary=True) as f:
         save(f)
+
+
+class OutputSet:
+    """A directory of outputs written whole or not at all.
+
+    Files are written into a temporary sibling directory (:attr:`path`);
+    :meth:`commit` renames it onto the target. Until then the target is untouched, and
+    if the block ends without :meth:`commit` (an error, Ctrl-C) the temporary directory
+    is removed. A lock file beside the target (``.NAME.lock``, held with ``flock`` for
+    the whole block and removed after it) makes a second writer of the same target fail
+    at once instead of mixing its files with the first one's.
+
+    Parameters
+    ----------
+    target : Path
+        The output directory. Its parent is created if missing.
+    force : bool
+        Replace a target that already holds files (only if every entry is one that
+        `ours` accepts; files of any other kind are never deleted).
+    ours : callable
+        ``ours(name)`` is True for a file name this program writes.
+
+    Raises
+    ------
+    OSError
+        On entering: the target is empty text, is not a directory, holds files (without
+        `force`) or files that are not `ours`, or another process holds its lock; also
+        any error creating the parent or the temporary directory. On :meth:`commit`:
+        the same target checks and rename errors.
+    """
+
+    def __init__(self, target: Path, *, force: bool, ours: Callable[[str], bool]) -> None:
+        if not str(target).strip():
+            raise OSError(errno.EINVAL, "the output directory must not be empty", "''")
+        self.target = Path(target)
+        self.force = force
+        self.ours = ours
+        self._lock_path = self.target.parent / f".{self.target.name}.lock"
+        self._lock_fd: int | None = None
+        self._path: Path | None = None
+
+    @property
+    def path(self) -> Path:
+        """The temporary directory to write into (valid inside the ``with`` block)."""
+        if self._path is None:
+            raise RuntimeError("OutputSet.path is used outside its with block")
+        return self._path
+
+    def __enter__(self) -> OutputSet:
+        self.target.parent.mkdir(parents=True, exist_ok=True)
+        self._lock_fd = self._acquire()
+        try:
+            self._check_target()
+            self._path = Path(
+                tempfile.mkdtemp(
+                    prefix=f".{self.target.name}.", suffix=".tmp", dir=self.target.parent
+                )
+            )
+        except BaseException:
+            self._release()
+            raise
+        return self
+
+    def __exit__(
+        self,
+        exc_type: type[BaseException] | None,
+        exc: BaseException | None,
+        tb: TracebackType | None,
+    ) -> None:
+        try:
+            if self._path is not None:
+                shutil.rmtree(self._path, ignore_errors=True)
+                self._path = None
+        finally:
+            self._release()
+
+    def commit(self) -> None:
+        """Put the temporary directory in place as the target, in one rename.
+
+        An existing empty target is replaced atomically; with `force`, a target holding
+        an earlier run's files is first renamed aside and deleted after the swap, so the
+        target is, at every moment, the old set, absent, or the new set.
+        """
+        staged = self.path
+        old = self._check_target()
+        os.chmod(staged, 0o777 & ~_umask())
+        if old:
+            aside = Path(
+                tempfile.mkdtemp(prefix=f".{self.target.name}.", suffix=".old", dir=staged.parent)
+            )
+            os.replace(self.target, aside)  # onto the empty directory just made
+            os.rename(staged, self.target)
+            shutil.rmtree(aside, ignore_errors=True)
+        else:
+            os.replace(staged, self.target)  # also onto an empty existing directory
+        self._path = None
+
+    def _check_target(self) -> bool:
+        """Refuse a target that cannot be replaced; return True if it holds files."""
+        target = self.target
+        if target.is_symlink() or (target.exists() and not target.is_dir()):
+            raise OSError(
+                errno.ENOTDIR, "it exists and is not a directory (or is a symlink)", str(target)
+            )
+        if not target.exists():
+            return False
+        names = sorted(os.listdir(target))
+        if not names:
+            return False
+        foreign = [n for n in names if not (self.ours(n) and (target / n).is_file())]
+        if foreign:
+            raise OSError(
+                errno.EEXIST,
+                "it holds files this program does not write (" + _listed(foreign) + "); "
+                "not replacing it, even with --force; choose another --out",
+                str(target),
+            )
+        if not self.force:
+            raise OSError(
+                errno.EEXIST,
+                "it already holds another run's files (" + _listed(names) + "); "
+                "use --force to replace them, or choose another --out",
+                str(target),
+            )
+        return True
+
+    def _acquire(self) -> int:
+        import fcntl  # POSIX only; imported here so that reading files needs no fcntl
+
+        for _ in range(10):
+            fd = os.open(self._lock_path, os.O_RDWR | os.O_CREAT | getattr(os, "O_CLOEXEC", 0))
+            try:
+                fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+            except BlockingIOError:
+                holder = os.read(fd, 32).decode("ascii", "replace").strip() or "?"
+                os.close(fd)
+                raise OSError(
+                    errno.EBUSY,
+                    f"another exoctl command (pid {holder}) is writing it; wait for it to "
+                    "finish or choose another --out",
+                    str(self.target),
+                ) from None
+            # The previous holder removes the lock file before releasing it: if the
+            # name no longer refers to the file locked here, lock the new one instead.
+            try:
+                same = os.stat(self._lock_path).st_ino == os.fstat(fd).st_ino
+            except FileNotFoundError:
+                same = False
+            if same:
+                os.ftruncate(fd, 0)
+                os.write(fd, f"{os.getpid()}\n".encode("ascii"))
+                return fd
+            os.close(fd)
+        raise OSError(errno.EBUSY, "its lock file keeps changing", str(self._lock_path))
+
+    def _release(self) -> None:
+        if self._lock_fd is None:
+            return
+        with contextlib.suppress(FileNotFoundError):
+            os.unlink(self._lock_path)
+        os.close(self._lock_fd)
+        self._lock_fd = None
+
+
+def _listed(names: list[str], limit: int = 4) -> str:
+    shown = ", ".join(names[:limit])
+    return shown + (f" and {len(names) - limit} more" if len(names) > limit else "")
 
 
 @functools.cache

@@ -52,8 +52,37 @@ def readonly(array: NDArray[np.float64]) -> NDArray[np.float64]:
     return view
 
 
+#: Longest quotation of a value in a message, in characters (a 5 MB value in a file must
+#: not become a 5 MB message).
+QUOTE_LIMIT = 80
+
+
+def shown(value: Any, limit: int = QUOTE_LIMIT) -> str:
+    """Return ``repr(value)`` for a message, cut to about `limit` characters.
+
+    Every message that quotes a value from the user goes through this function.
+
+    Parameters
+    ----------
+    value : Any
+        The value to quote (a ``str`` is quoted with its quotes, like ``repr``).
+    limit : int
+        Longest quotation kept whole.
+
+    Returns
+    -------
+    str
+        ``repr(value)``, or its first `limit` characters followed by
+        ``"... (N characters)"`` with N the length of the whole ``repr``.
+    """
+    text = repr(value)
+    if len(text) <= limit:
+        return text
+    return f"{text[:limit]}... ({len(text)} characters)"
+
+
 def _describe(value: Any) -> str:
-    return f"{value!r} ({type(value).__name__})"
+    return f"{shown(value)} ({type(value).__name__})"
 
 
 def real(

@@ -1,52 +1,106 @@
-"""Command-line interface: ``exoctl paper`` and ``exoctl run SCENARIO.toml``.
+"""Command-line interface: ``exoctl paper``, ``exoctl run SCENARIO.toml``, ``exoctl ref check``.
 
-``exoctl paper [--out DIR] [--plant continuous|discrete|opensim-leg|opensim-human]`` runs
-the three controllers on :meth:`exoctl.Scenario.paper` (on that plant), prints exoctl's
-Table 1 beside the published values and writes to DIR (default ``out/paper``):
+``exoctl paper [--out DIR] [--force] [--plant continuous|discrete|opensim-leg|opensim-human]``
+runs the three controllers on :meth:`exoctl.Scenario.paper` (on that plant), prints
+exoctl's Table 1 beside the published values and writes to DIR (default ``out/paper``):
 
 - ``fig3_tracking.png``, ``fig4_torque.png``, ``fig5_error.png``, ``fig6_sliding.png``
-- ``metrics.csv`` (one row per controller, columns of :data:`exoctl.metrics.COLUMNS`),
-  ``metrics.json`` (the same with units, run settings and the published Table 1)
+- ``metrics.csv`` (one row per controller, columns of :data:`exoctl.metrics.COLUMNS`,
+  then ``steps``, ``partial`` and ``stop_reason``), ``metrics.json`` (the same with units,
+  run settings, how a stopped run stopped, and the published Table 1)
 - ``timeseries_<controller>.csv`` (every per-step series of one run)
 - ``scenario.toml`` (the scenario run, loadable with ``exoctl run``)
+- ``fit_report.json`` (how well the periodic reference fits its samples; also printed)
+- ``manifest.json`` (command, status ``complete``/``partial``/``interrupted``, files)
 
-``exoctl run SCENARIO.toml [--out DIR]`` runs one scenario file and writes the same kinds
-of files (default DIR ``out/<file stem>``). Every file is written atomically.
+``exoctl run SCENARIO.toml [--out DIR] [--force]`` runs one scenario file and writes the
+same kinds of files (default DIR ``out/<file stem>``).
+
+The output directory is written as a set: into a temporary sibling directory, renamed
+onto DIR at the end (:class:`exoctl._io.OutputSet`). DIR must be absent or empty, or,
+with ``--force``, hold only files exoctl writes (it is then replaced whole). A second
+command writing to the same DIR fails at once. A run that stops (divergence, joint
+limit) keeps its samples up to the stop, and the set is marked partial; Ctrl-C or
+SIGTERM keeps the runs that finished, marked interrupted, and leaves no temporary file.
+
+``exoctl ref check FILE [--units deg] [--side l] [--columns T,H,K] [--window A B] [--open]
+[--harmonics H] [--no-checks] [--out PNG]`` loads and fits a reference file, prints the
+fit report and plots the samples beside the fit (default ``out/ref_<stem>.png``).
 
 ``exoctl bench [--json]`` measures per-step latency and runs per second on this computer
 (:mod:`exoctl.bench`).
 
-Exit status: 0 on success; 2 for invalid input (bad arguments, an unreadable or invalid
-scenario or reference file, rejected parameters; message on stderr, no traceback); 3 if
-a simulation diverged; 1 if an output file cannot be written; 130 on Ctrl-C.
+Exit status:
+
+- 0 success;
+- 1 an output cannot be written (also: DIR holds other files, another exoctl command
+  is writing it, stdout fails);
+- 2 invalid input (bad arguments, an unreadable or invalid scenario or reference file,
+  a surely wrong reference, rejected parameters; message on stderr, no traceback);
+- 3 a simulation diverged (partial results written);
+- 4 a simulation stopped safely at a joint limit (partial results written);
+- 130 interrupted (Ctrl-C); 143 terminated (SIGTERM).
 """
 
 from __future__ import annotations
 
 import argparse
+import contextlib
+import csv
+import errno
+import fnmatch
 import io
 import json
+import os
+import signal
 import sys
-from collections.abc import Callable, Mapping, Sequence
+import threading
+from collections.abc import Callable, Iterator, Mapping, Sequence
+from dataclasses import dataclass
 from functools import partial
 from pathlib import Path
+from types import FrameType
+from typing import Any, TypeVar
 
 import numpy as np
 
 from exoctl import __version__, metrics, paper
 from exoctl import bench as _bench
-from exoctl._core import ConfigError, DivergenceError
-from exoctl._io import atomic_write
-from exoctl.scenario import CONTROLLERS, PLANTS, Scenario
+from exoctl._core import ConfigError, DivergenceError, JointLimitError
+from exoctl._io import OutputSet, atomic_write
+from exoctl.reference import SIDES, UNITS, FitReport, check_plausible, fit_cycle_report
+from exoctl.scenario import CONTROLLERS, PLANTS, ReferenceSpec, Scenario
 from exoctl.simulation import SERIES, Result, simulate
 
-__all__ = ["main", "write_outputs"]
+__all__ = ["main", "write_outputs", "write_timeseries"]
 
 EXIT_OK = 0
 EXIT_WRITE_ERROR = 1
 EXIT_BAD_INPUT = 2
 EXIT_DIVERGED = 3
+EXIT_JOINT_LIMIT = 4
 EXIT_INTERRUPTED = 130
+EXIT_TERMINATED = 143
+
+_EPILOG = (
+    "exit status: 0 ok, 1 cannot write output, 2 invalid input, 3 simulation diverged "
+    "(partial results written), 4 stopped at a joint limit (partial results written), "
+    "130 interrupted (Ctrl-C), 143 terminated (SIGTERM)"
+)
+
+#: The files exoctl writes into an output directory; ``--force`` replaces a directory
+#: only if it holds nothing else.
+OUTPUT_FILES = (
+    "fig[0-9]*_*.png",
+    "metrics.csv",
+    "metrics.json",
+    "timeseries_*.csv",
+    "scenario.toml",
+    "fit_report.json",
+    "manifest.json",
+)
+
+_T = TypeVar("_T")
 
 
 class _FailureError(Exception):
@@ -57,14 +111,28 @@ class _FailureError(Exception):
         self.status = status
 
 
+class _TerminatedError(KeyboardInterrupt):
+    """SIGTERM, raised like Ctrl-C's KeyboardInterrupt so the same cleanup runs."""
+
+
+def _out_dir(text: str) -> Path:
+    if not text.strip():
+        raise argparse.ArgumentTypeError("the output directory must not be empty")
+    return Path(text)
+
+
+def _columns(text: str) -> tuple[str, ...]:
+    names = tuple(c.strip() for c in text.split(","))
+    if len(names) != 3 or not all(names):
+        raise argparse.ArgumentTypeError("expected 3 comma-separated names: TIME,HIP,KNEE")
+    return names
+
+
 def _parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="exoctl",
         description="Gait-tracking sliding-mode control of a 2-DOF lower-limb exoskeleton.",
-        epilog=(
-            "exit status: 0 ok, 1 cannot write output, 2 invalid input, "
-            "3 simulation diverged, 130 interrupted"
-        ),
+        epilog=_EPILOG,
     )
     parser.add_argument("--version", action="version", version=f"exoctl {__version__}")
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
@@ -74,23 +142,99 @@ def _parser() -> argparse.ArgumentParser:
         help="reproduce the paper's Section 4 (three controllers, Table 1, Figs. 3-6)",
         description="Run CSMC, FTSMC and AFOFTSMC on the paper's scenario and compare "
         "with the published Table 1.",
+        epilog=_EPILOG,
     )
-    p.add_argument("--out", type=Path, default=Path("out/paper"), help="output directory")
+    p.add_argument("--out", type=_out_dir, default=Path("out/paper"), help="output directory")
     p.add_argument("--plant", choices=PLANTS, default="continuous", help="plant model")
 
-    r = sub.add_parser("run", help="run one scenario file", description="Run a scenario file.")
+    r = sub.add_parser(
+        "run", help="run one scenario file", description="Run a scenario file.", epilog=_EPILOG
+    )
     r.add_argument("scenario", type=Path, metavar="SCENARIO.toml")
-    r.add_argument("--out", type=Path, default=None, help="output directory (default out/STEM)")
+    r.add_argument("--out", type=_out_dir, default=None, help="output directory (default out/STEM)")
+    for command in (p, r):
+        command.add_argument(
+            "--force",
+            action="store_true",
+            help="replace an output directory that holds an earlier run's files",
+        )
+
+    ref = sub.add_parser("ref", help="reference trajectory tools", epilog=_EPILOG)
+    ref_sub = ref.add_subparsers(dest="ref_command", required=True, metavar="COMMAND")
+    c = ref_sub.add_parser(
+        "check",
+        help="fit a reference file, print the fit report and plot data beside fit",
+        description="Load and fit a reference file as a scenario would; print the fit "
+        "report; plot the samples beside the periodic fit. Exit status 2 if the reference "
+        "looks wrong (the plot is still written).",
+        epilog=_EPILOG,
+    )
+    c.add_argument("file", type=Path, metavar="FILE", help=".csv, .mot or .sto file")
+    c.add_argument("--units", choices=UNITS, default=None, help="angle units (default: the file's)")
+    c.add_argument("--side", choices=SIDES, default=None, help="leg of a .mot/.sto (default r)")
+    c.add_argument("--columns", type=_columns, default=None, metavar="TIME,HIP,KNEE")
+    c.add_argument("--window", type=float, nargs=2, default=None, metavar=("START", "STOP"))
+    c.add_argument("--harmonics", type=int, default=ReferenceSpec().harmonics)
+    c.add_argument(
+        "--open",
+        action="store_true",
+        help="the last sample is not the next stride's first (closed = false)",
+    )
+    c.add_argument("--no-checks", action="store_true", help="accept a reference that looks wrong")
+    c.add_argument("--out", type=_out_dir, default=None, help="PNG (default out/ref_STEM.png)")
 
     _bench.add_subparser(sub)
     return parser
 
 
-def _run_one(scenario: Scenario) -> Result:
+# --------------------------------------------------------------------------- runs
+
+
+@dataclass(frozen=True)
+class _Stop:
+    """How a run that did not complete stopped."""
+
+    reason: str  # "diverged" or "joint_limit"
+    message: str
+    status: int
+    step: int
+    t: float
+    joint: str | None = None
+    q: float | None = None
+
+    def as_dict(self) -> dict[str, Any]:
+        return {
+            "reason": self.reason,
+            "message": self.message,
+            "step": self.step,
+            "t": self.t,
+            "joint": self.joint,
+            "q": self.q,
+        }
+
+
+def _run_one(scenario: Scenario) -> tuple[Result, _Stop | None]:
+    """Run `scenario`; a run that stops returns its samples up to the stop."""
     try:
-        return simulate(scenario)
+        return simulate(scenario), None
+    except JointLimitError as exc:
+        joint = ("hip", "knee")[exc.joint] if exc.joint in (0, 1) else str(exc.joint)
+        stop = _Stop(
+            "joint_limit", str(exc), EXIT_JOINT_LIMIT, exc.step, exc.t, joint, float(exc.q)
+        )
+        return Result.from_arrays(scenario, exc.partial), stop
     except DivergenceError as exc:
-        raise _FailureError(f"{scenario.controller}: {exc}", EXIT_DIVERGED) from None
+        stop = _Stop("diverged", str(exc), EXIT_DIVERGED, exc.step, exc.t)
+        return Result.from_arrays(scenario, exc.partial), stop
+
+
+def _row(label: str, result: Result) -> metrics.Row | None:
+    # Indicators need 2 samples (chattering is a difference); a run that stops at its
+    # first step has 1.
+    return metrics.summarize(result, label) if result.n_steps >= 2 else None
+
+
+# --------------------------------------------------------------------------- files
 
 
 def _timeseries_csv(result: Result) -> str:
@@ -113,22 +257,45 @@ def _timeseries_csv(result: Result) -> str:
     return buf.getvalue()
 
 
-def _metrics_csv(rows: Sequence[metrics.Row]) -> str:
-    lines = [",".join(metrics.COLUMNS)]
-    lines += [",".join([r.controller, *(repr(x) for x in r.values())]) for r in rows]
-    return "\n".join(lines) + "\n"
+_STATUS_COLUMNS = ("steps", "partial", "stop_reason")
 
 
-def _metrics_json(rows: Sequence[metrics.Row], scenario: Scenario) -> str:
+def _metrics_csv(results: Mapping[str, Result], stops: Mapping[str, _Stop]) -> str:
+    buf = io.StringIO()
+    writer = csv.writer(buf, lineterminator="\n")
+    writer.writerow([*metrics.COLUMNS, *_STATUS_COLUMNS])
+    for label, result in results.items():
+        row = _row(label, result)
+        values = [repr(x) for x in row.values()] if row else [""] * (len(metrics.COLUMNS) - 1)
+        stop = stops.get(label)
+        status = [result.n_steps, "true" if stop else "false", stop.reason if stop else ""]
+        writer.writerow([label, *values, *status])
+    return buf.getvalue()
+
+
+def _metrics_json(
+    results: Mapping[str, Result], stops: Mapping[str, _Stop], scenario: Scenario
+) -> str:
+    entries = {}
+    for label, result in results.items():
+        row = _row(label, result)
+        values = row.as_dict() if row else dict.fromkeys(metrics.COLUMNS)
+        entry = {k: v for k, v in values.items() if k != "controller"}
+        stop = stops.get(label)
+        entry |= {
+            "steps": result.n_steps,
+            "partial": stop is not None,
+            "stop": stop.as_dict() if stop else None,
+        }
+        entries[label] = entry
     doc = {
         "exoctl_version": __version__,
         "plant": scenario.plant,
         "dt": scenario.dt,
         "n_steps": scenario.n_steps,
+        "partial": bool(stops),
         "units": metrics.UNITS,
-        "results": {
-            r.controller: {k: v for k, v in r.as_dict().items() if k != "controller"} for r in rows
-        },
+        "results": entries,
         "published_table1": {
             row.controller: {
                 k: getattr(row, k)
@@ -144,11 +311,14 @@ def _metrics_json(rows: Sequence[metrics.Row], scenario: Scenario) -> str:
     return json.dumps(doc, indent=2, allow_nan=False) + "\n"
 
 
+def _json(doc: Mapping[str, Any]) -> str:
+    return json.dumps(doc, indent=2, allow_nan=False) + "\n"
+
+
 def write_timeseries(result: Result, label: str, out_dir: Path) -> list[Path]:
     """Write one run's ``timeseries_<label>.csv`` to `out_dir` (created if missing).
 
-    Written as soon as a run finishes, so an interrupted command keeps the runs it
-    completed. Atomic: the file is complete or absent.
+    Atomic: the file is complete or absent.
     """
     out_dir.mkdir(parents=True, exist_ok=True)
     path = out_dir / f"timeseries_{label}.csv"
@@ -156,22 +326,40 @@ def write_timeseries(result: Result, label: str, out_dir: Path) -> list[Path]:
     return [path]
 
 
+def _padded(result: Result, n: int) -> Result:
+    """`result` on an `n`-sample grid, NaN after its last sample (nothing is drawn there)."""
+    if result.n_steps == n:
+        return result
+    t = np.arange(n, dtype=np.float64) * result.scenario.dt
+    pad = [(0, 0), (0, n - result.n_steps)]
+    series = [np.pad(getattr(result, s), pad, constant_values=np.nan) for s in SERIES]
+    return Result(result.scenario, t, *series)
+
+
 def write_outputs(
     results: Mapping[str, Result],
     out_dir: Path,
     scenario_toml: str,
+    *,
+    stops: Mapping[str, Any] | None = None,
+    report: FitReport | None = None,
 ) -> list[Path]:
-    """Write figures, metrics and the scenario file to `out_dir` (time series: see
-    :func:`write_timeseries`).
+    """Write figures, metrics, the scenario and the fit report to `out_dir` (time series:
+    see :func:`write_timeseries`).
 
     Parameters
     ----------
     results : mapping of str to Result
-        Runs keyed by controller name, in display order.
+        Runs keyed by controller name, in display order. A run that stopped early has
+        fewer samples; the figures show it up to its stop.
     out_dir : Path
         Output directory; created if missing.
     scenario_toml : str
         Content of ``scenario.toml``.
+    stops : mapping, optional
+        How each run that stopped early stopped (marks its metrics partial).
+    report : FitReport, optional
+        Written as ``fit_report.json``.
 
     Returns
     -------
@@ -186,58 +374,30 @@ def write_outputs(
     """
     from exoctl import plots
 
+    stops = stops or {}
     out_dir.mkdir(parents=True, exist_ok=True)
-    rows = metrics.table(results)
     first = next(iter(results.values()))
     files: dict[str, str] = {
-        "metrics.csv": _metrics_csv(rows),
-        "metrics.json": _metrics_json(rows, first.scenario),
+        "metrics.csv": _metrics_csv(results, stops),
+        "metrics.json": _metrics_json(results, stops, first.scenario),
         "scenario.toml": scenario_toml,
     }
+    if report is not None:
+        files["fit_report.json"] = _json(report.to_dict())
     written = []
     for name, text in files.items():
         atomic_write(out_dir / name, text)
         written.append(out_dir / name)
-    written += plots.save_all(results, out_dir)
+    n = max(r.n_steps for r in results.values())
+    written += plots.save_all({k: _padded(r, n) for k, r in results.items()}, out_dir)
     return written
 
 
-def _cmd_paper(args: argparse.Namespace) -> int:
-    base = Scenario.paper(plant=args.plant)
-    results: dict[str, Result] = {}
-    written: list[Path] = []
-    for name in CONTROLLERS:
-        results[name] = _run_one(base.replace(controller=name))
-        written += _write(partial(write_timeseries, results[name], name, args.out))
-    rows = metrics.table(results)
-    toml = (
-        f"# `exoctl paper --plant {base.plant}` ran this scenario with controller = "
-        + ", ".join(f'"{c}"' for c in CONTROLLERS)
-        + "\n"
-        + base.to_toml()
-    )
-    # Files first: a reader that stops early (`exoctl paper | head`) loses no output.
-    written += _write(lambda: write_outputs(results, args.out, toml))
-    print(paper.format_comparison(rows, note=f"plant={base.plant}, N={base.n_steps}"))
-    print()
-    print(metrics.format_table(rows))
-    print(f"\nwrote {len(written)} files to {args.out}")
-    return EXIT_OK
+def _is_output(name: str) -> bool:
+    return any(fnmatch.fnmatchcase(name, pattern) for pattern in OUTPUT_FILES)
 
 
-def _cmd_run(args: argparse.Namespace) -> int:
-    scenario = Scenario.load(args.scenario)  # OSError: reported by main() as exit 2
-    result = _run_one(scenario)
-    rows = metrics.table({scenario.controller: result})
-    out = args.out if args.out is not None else Path("out") / args.scenario.stem
-    written = _write(partial(write_timeseries, result, scenario.controller, out))
-    written += _write(lambda: write_outputs({scenario.controller: result}, out, scenario.to_toml()))
-    print(metrics.format_table(rows))
-    print(f"\nwrote {len(written)} files to {out}")
-    return EXIT_OK
-
-
-def _write(write: Callable[[], list[Path]]) -> list[Path]:
+def _write(write: Callable[[], _T]) -> _T:
     try:
         return write()
     except OSError as exc:
@@ -245,6 +405,213 @@ def _write(write: Callable[[], list[Path]]) -> list[Path]:
         raise _FailureError(
             f"cannot write {where}: {exc.strerror or exc}", EXIT_WRITE_ERROR
         ) from None
+
+
+@contextlib.contextmanager
+def _output_set(out: Path, force: bool) -> Iterator[OutputSet]:
+    outputs = OutputSet(out, force=force, ours=_is_output)
+    _write(outputs.__enter__)
+    try:
+        yield outputs
+    finally:
+        outputs.__exit__(None, None, None)
+
+
+def _write_manifest(command: str, status: str, directory: Path) -> None:
+    files = [p.name for p in directory.iterdir() if not p.name.startswith(".")]
+    doc = {
+        "exoctl_version": __version__,
+        "command": command,
+        "status": status,
+        "files": sorted({*files, "manifest.json"}),
+    }
+    atomic_write(directory / "manifest.json", _json(doc))
+
+
+@dataclass
+class _Outcome:
+    results: dict[str, Result]
+    stops: dict[str, _Stop]
+    report: FitReport
+    files: int
+
+
+def _produce(
+    command: str,
+    runs: Mapping[str, Scenario],
+    scenario_toml: str,
+    out: Path,
+    force: bool,
+) -> _Outcome:
+    """Run `runs` and write their output set to `out`; see the module docstring."""
+    # Load and check the reference before anything is written: a surely wrong one is
+    # refused here (exit 2) with nothing to clean up.
+    report = next(iter(runs.values())).reference.fit()[1]
+    results: dict[str, Result] = {}
+    stops: dict[str, _Stop] = {}
+    with _output_set(out, force) as outputs:
+        staged = outputs.path
+        try:
+            for name, scenario in runs.items():
+                results[name], stop = _run_one(scenario)
+                if stop is not None:
+                    stops[name] = stop
+                    _error(f"{name}: {stop.message}")
+                _write(partial(write_timeseries, results[name], name, staged))
+        except KeyboardInterrupt:
+            # Keep the finished runs, as a set marked interrupted.
+            _write(partial(atomic_write, staged / "scenario.toml", scenario_toml))
+            _write(partial(atomic_write, staged / "fit_report.json", _json(report.to_dict())))
+            _write(partial(_write_manifest, command, "interrupted", staged))
+            _write(outputs.commit)
+            raise
+        _write(lambda: write_outputs(results, staged, scenario_toml, stops=stops, report=report))
+        status = "partial" if stops else "complete"
+        _write(partial(_write_manifest, command, status, staged))
+        files = len(list(staged.iterdir()))
+        _write(outputs.commit)
+    return _Outcome(results, stops, report, files)
+
+
+# --------------------------------------------------------------------------- printing
+
+
+def _error(message: str) -> None:
+    with contextlib.suppress(OSError, ValueError):
+        print(f"exoctl: error: {message}", file=sys.stderr, flush=True)
+
+
+class _Stdout:
+    """Print to stdout; a reader that went away (``| head``) ends printing, not the command."""
+
+    gone = False
+
+    @classmethod
+    def say(cls, text: str = "") -> None:
+        if cls.gone or sys.stdout is None:
+            return
+        try:
+            print(text, flush=True)
+        except (OSError, ValueError) as exc:
+            cls.gone = True
+            # Point stdout at devnull so the interpreter's final flush does not fail again.
+            with contextlib.suppress(OSError, ValueError):
+                os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+            # A reader that went away (EPIPE) or a closed stdout (EBADF, or a closed
+            # file object: ValueError) wants no output; the files are written. Any other
+            # error (a full disk) is a failure to write output.
+            if isinstance(exc, OSError) and exc.errno not in (errno.EPIPE, errno.EBADF):
+                raise _FailureError(
+                    f"cannot write to stdout: {exc.strerror or exc}", EXIT_WRITE_ERROR
+                ) from None
+
+
+def _summary_lines(outcome: _Outcome, n_steps: int) -> list[str]:
+    lines = [f"\n{outcome.report.summary()}"]
+    for name, stop in outcome.stops.items():
+        kept = outcome.results[name].n_steps
+        lines.append(
+            f"{name}: partial run, stopped at step {stop.step} (t = {stop.t:g} s, "
+            f"{stop.reason}); its metrics cover {kept} of {n_steps} samples"
+        )
+    return lines
+
+
+def _status(outcome: _Outcome) -> int:
+    return next((s.status for s in outcome.stops.values()), EXIT_OK)
+
+
+def _cmd_paper(args: argparse.Namespace) -> int:
+    base = Scenario.paper(plant=args.plant)
+    toml = (
+        f"# `exoctl paper --plant {base.plant}` ran this scenario with controller = "
+        + ", ".join(f'"{c}"' for c in CONTROLLERS)
+        + "\n"
+        + base.to_toml()
+    )
+    runs = {name: base.replace(controller=name) for name in CONTROLLERS}
+    outcome = _produce("paper", runs, toml, args.out, args.force)
+    rows = [r for k, res in outcome.results.items() if (r := _row(k, res)) is not None]
+    _Stdout.say(paper.format_comparison(rows, note=f"plant={base.plant}, N={base.n_steps}"))
+    _Stdout.say()
+    _Stdout.say(metrics.format_table(rows))
+    for line in _summary_lines(outcome, base.n_steps):
+        _Stdout.say(line)
+    _Stdout.say(f"\nwrote {outcome.files} files to {args.out}")
+    return _status(outcome)
+
+
+def _cmd_run(args: argparse.Namespace) -> int:
+    scenario = Scenario.load(args.scenario)  # OSError: reported by main() as exit 2
+    out = args.out if args.out is not None else Path("out") / args.scenario.stem
+    runs = {scenario.controller: scenario}
+    outcome = _produce("run", runs, scenario.to_toml(), out, args.force)
+    rows = [r for k, res in outcome.results.items() if (r := _row(k, res)) is not None]
+    _Stdout.say(metrics.format_table(rows))
+    for line in _summary_lines(outcome, scenario.n_steps):
+        _Stdout.say(line)
+    _Stdout.say(f"\nwrote {outcome.files} files to {out}")
+    return _status(outcome)
+
+
+def _cmd_ref(args: argparse.Namespace) -> int:
+    from exoctl import plots
+
+    spec = ReferenceSpec(
+        path=str(args.file),
+        harmonics=args.harmonics,
+        window=args.window,
+        closed=not args.open,
+        units=args.units,
+        columns=args.columns,
+        side=args.side,
+        checks=not args.no_checks,
+    )
+    samples = spec.samples()
+    # Fitted without the checks so that a suspicious file is still plotted; checked below.
+    series, report = fit_cycle_report(samples, spec.harmonics, closed=spec.closed, checks=False)
+    out = args.out if args.out is not None else Path("out") / f"ref_{args.file.stem}.png"
+    figure = plots.reference_figure(samples, series, report)
+
+    def save() -> Path:
+        out.parent.mkdir(parents=True, exist_ok=True)
+        return plots.save_png(figure, out)
+
+    _write(save)
+    _Stdout.say(report.summary())
+    _Stdout.say(f"wrote {out}")
+    if spec.checks:
+        check_plausible(samples, closed=spec.closed)
+    return EXIT_OK
+
+
+# --------------------------------------------------------------------------- main
+
+
+def _raise_terminated(signum: int, frame: FrameType | None) -> None:
+    raise _TerminatedError
+
+
+@contextlib.contextmanager
+def _sigterm_as_interrupt() -> Iterator[None]:
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    previous = signal.signal(signal.SIGTERM, _raise_terminated)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGTERM, previous)
+
+
+def _reserve_std_fds() -> None:
+    # If the command was started with stdout (or stdin/stderr) closed, the next file it
+    # opens would get that descriptor, and a later print would write into that file.
+    for fd in (0, 1, 2):
+        try:
+            os.fstat(fd)
+        except OSError:
+            os.open(os.devnull, os.O_RDWR)  # takes the lowest free descriptor: `fd`
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -260,31 +627,32 @@ def main(argv: Sequence[str] | None = None) -> int:
     int
         The exit status (see the module docstring).
     """
+    _reserve_std_fds()
+    _Stdout.gone = False
     args = _parser().parse_args(argv)
-    command = {"paper": _cmd_paper, "run": _cmd_run, "bench": _bench.command}[args.command]
+    command = {"paper": _cmd_paper, "run": _cmd_run, "ref": _cmd_ref, "bench": _bench.command}[
+        args.command
+    ]
     try:
-        return command(args)
+        with _sigterm_as_interrupt():
+            return command(args)
     except _FailureError as exc:
-        print(f"exoctl: error: {exc}", file=sys.stderr)
+        _error(str(exc))
         return exc.status
     except ConfigError as exc:
-        print(f"exoctl: error: {exc}", file=sys.stderr)
+        _error(str(exc))
         return EXIT_BAD_INPUT
-    except BrokenPipeError:
-        # stdout closed by its reader (e.g. `| head`); every file is already written.
-        # Point stdout at devnull so the interpreter's final flush does not fail again.
-        import os
-
-        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
-        return EXIT_OK
     except OSError as exc:
-        # Reading an input file, e.g. the reference file named in the scenario.
+        # Reading an input file (the scenario, or the reference file it names); output
+        # and stdout errors are _FailureError above.
         what = exc.filename if exc.filename is not None else "input"
-        print(f"exoctl: error: cannot read {what}: {exc.strerror or exc}", file=sys.stderr)
+        _error(f"cannot read {what}: {exc.strerror or exc}")
         return EXIT_BAD_INPUT
-    except KeyboardInterrupt:
-        print("exoctl: interrupted", file=sys.stderr)
-        return EXIT_INTERRUPTED
+    except KeyboardInterrupt as exc:
+        terminated = isinstance(exc, _TerminatedError)
+        with contextlib.suppress(OSError, ValueError):
+            print(f"exoctl: {'terminated' if terminated else 'interrupted'}", file=sys.stderr)
+        return EXIT_TERMINATED if terminated else EXIT_INTERRUPTED
 
 
 if __name__ == "__main__":

@@ -22,11 +22,14 @@ if TYPE_CHECKING:
     from matplotlib.axes import Axes
     from matplotlib.figure import Figure
 
+    from exoctl.reference import FitReport, FourierSeries, GaitSamples
     from exoctl.simulation import Result
 
 __all__ = [
     "FIGURES",
+    "reference_figure",
     "save_all",
+    "save_png",
     "sliding_figure",
     "torque_figure",
     "tracking_error_figure",
@@ -176,6 +179,61 @@ def _png_writer(fig: Figure, dpi: int) -> Callable[[IO[bytes]], None]:
     return write
 
 
+def save_png(fig: Figure, path: str | Path, *, dpi: int = 120) -> Path:
+    """Write one figure as a PNG file, atomically.
+
+    Parameters
+    ----------
+    fig : matplotlib.figure.Figure
+    path : str or Path
+        Destination; its directory must exist.
+    dpi : int
+        Resolution.
+
+    Returns
+    -------
+    Path
+    """
+    path = Path(path)
+    atomic_save(path, _png_writer(fig, dpi))
+    return path
+
+
+def reference_figure(samples: GaitSamples, series: FourierSeries, report: FitReport) -> Figure:
+    """The reference samples beside their periodic fit, over two periods, in degrees.
+
+    Parameters
+    ----------
+    samples : GaitSamples
+        The stride as loaded.
+    series : FourierSeries
+        Its fit (``t = 0`` at the first sample).
+    report : FitReport
+        Shown in the title.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+    """
+    fig, axes = _new_figure(report.summary())
+    fig.suptitle(report.summary(), fontsize="small")
+    t = samples.t - samples.t[0]
+    span = max(float(t[-1]), 2.0 * series.period)
+    grid = np.linspace(0.0, span, 1000)
+    fit = np.degrees(series.position(grid))
+    data = np.degrees(samples.q)
+    labels = ("hip flexion (deg)", "knee angle (deg, flexion < 0)")
+    for j, ax in enumerate(axes):
+        ax.plot(grid, fit[j], "k-", lw=1.0, label=f"fit, {series.harmonics} harmonics")
+        ax.plot(t, data[j], "o", ms=3, color="tab:red", label=f"samples ({len(samples)})")
+        ax.set_ylabel(labels[j])
+        ax.set_title(f"({'ab'[j]}) {_JOINTS[j]} joint", loc="left", fontsize="medium")
+        ax.grid(True, alpha=0.3)
+        ax.legend(loc="best", fontsize="small")
+    axes[-1].set_xlabel("time from the first sample (s)")
+    return fig
+
+
 def save_all(results: Mapping[str, Result], out_dir: str | Path, *, dpi: int = 120) -> list[Path]:
     """Write the four figures as PNG files to `out_dir` (each atomically).
 
@@ -197,7 +255,5 @@ def save_all(results: Mapping[str, Result], out_dir: str | Path, *, dpi: int = 1
     out.mkdir(parents=True, exist_ok=True)
     written = []
     for name, make in FIGURES.items():
-        path = out / name
-        atomic_save(path, _png_writer(make(results), dpi))
-        written.append(path)
+        written.append(save_png(make(results), out / name, dpi=dpi))
     return written

@@ -17,6 +17,17 @@ heel strike that starts the next cycle, so :func:`fit_cycle` drops it (``closed=
 uses the period ``spacing x kept rows`` = 74/60 s.
 
 :data:`DEFAULT_HARMONICS` was chosen with ``scripts/fit_reference.py``; see its docstring.
+
+Files are read with :func:`exoctl._io.read_text` (regular files only, at most
+:data:`exoctl._io.MAX_REFERENCE_BYTES`, UTF-8 with or without a byte-order mark). Every
+loader takes ``units`` (``"rad"`` or ``"deg"``; default: what the file says), ``columns``
+(the names of the time, hip and knee columns) and, for ``.mot``/``.sto``, ``side``
+(``"r"`` or ``"l"``: OpenSim's ``hip_flexion_l``/``knee_angle_l``).
+
+A reference that is surely wrong is refused before it is fitted (:func:`check_plausible`):
+an angle beyond +-pi rad (degrees read as radians), a period outside 0.3..5 s
+(milliseconds read as seconds), or an end far from the start (more than one stride, or
+a partial one). ``checks=False`` (``[reference] checks = false``) accepts it anyway.
 """
 
 from __future__ import annotations
@@ -24,6 +35,7 @@ from __future__ import annotations
 import csv
 import io
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
 from importlib import resources
 from pathlib import Path
@@ -31,15 +43,25 @@ from pathlib import Path
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from exoctl._validate import config_error, integer, readonly
+from exoctl._io import read_text
+from exoctl._validate import config_error, integer, readonly, shown
 
 __all__ = [
+    "ANGLE_LIMIT",
     "BUNDLED_CSV",
     "DEFAULT_HARMONICS",
+    "MIN_TIME_STEP",
+    "PERIOD_RANGE",
+    "SEAM_LIMIT_DEG",
+    "SIDES",
+    "UNITS",
+    "FitReport",
     "FourierSeries",
     "GaitSamples",
+    "check_plausible",
     "cycle_period",
     "fit_cycle",
+    "fit_cycle_report",
     "fit_fourier",
     "load",
     "load_bundled",
@@ -58,8 +80,21 @@ DEFAULT_HARMONICS = 12
 BUNDLED_CSV = "healthy_gait_hip_knee.csv"
 
 _CSV_COLUMNS = ("time_s", "hip_flexion_rad", "knee_flexion_rad")
-_MOT_HIP = "hip_flexion_r"
-_MOT_KNEE = "knee_angle_r"
+#: Angle units a loader accepts.
+UNITS = ("rad", "deg")
+#: Leg sides of an OpenSim file: ``hip_flexion_<side>``, ``knee_angle_<side>``.
+SIDES = ("r", "l")
+#: Smallest time step between samples, s. Gait data are sampled at 2 kHz at most; a
+#: smaller step is a unit error, and a step near 1e-308 s would overflow the fit.
+MIN_TIME_STEP = 1e-6
+#: Largest plausible joint angle, rad: beyond it the angles are surely degrees.
+ANGLE_LIMIT = math.pi
+#: Plausible stride periods, s (a fast run to a very slow rehabilitation walk).
+PERIOD_RANGE = (0.3, 5.0)
+#: Largest plausible jump from the end of a stride back to its start, degrees (the
+#: bundled stride: 1.0 deg hip, 0.8 deg knee; a trial of more than one stride or part of
+#: one: tens of degrees).
+SEAM_LIMIT_DEG = 10.0
 # Relative tolerance on the sample spacing when deriving a period from the data; the
 # bundled CSV stores time with 6 decimals, so its spacing varies by about 6e-5 relative.
 _UNIFORM_RTOL = 1e-3
@@ -82,16 +117,32 @@ class GaitSamples:
         ``q[0]`` hip flexion, ``q[1]`` knee angle (negative in flexion), radians.
     source : str
         Where the samples came from (file name), for messages and plots.
+    lines : tuple of int, optional
+        The file line of each sample, for messages (``None``: messages give the
+        sample index).
     """
 
     t: Array
     q: Array
     source: str
+    lines: tuple[int, ...] | None = None
 
     def __post_init__(self) -> None:
-        t, q = _check_samples(self.t, self.q, self.source)
+        if self.lines is not None and len(self.lines) != np.shape(self.t)[0]:
+            raise config_error(f"{self.source}: {len(self.lines)} line numbers for the samples")
+        t, q = _check_samples(self.t, self.q, self.source, self.lines)
         object.__setattr__(self, "t", readonly(t))
         object.__setattr__(self, "q", readonly(q))
+
+    def where(self, i: int) -> str:
+        """``"FILE: line L"`` (or ``"SOURCE: sample i"``) for sample `i`, for messages."""
+        return _where(self.source, self.lines, i)
+
+    def subset(self, keep: NDArray[np.bool_] | slice, source: str | None = None) -> GaitSamples:
+        """The samples selected by `keep` (a boolean mask or a slice), with their lines."""
+        index = np.arange(len(self))[keep]
+        lines = None if self.lines is None else tuple(self.lines[i] for i in index)
+        return GaitSamples(self.t[index], self.q[:, index], source or self.source, lines)
 
     def __len__(self) -> int:
         return int(self.t.shape[0])
@@ -128,10 +179,16 @@ class GaitSamples:
                 f"{self.source}: reference window ({start!r}, {stop!r}) holds fewer than "
                 f"2 samples (data cover {self.t[0]:.6g}..{self.t[-1]:.6g} s)"
             )
-        return GaitSamples(self.t[keep], self.q[:, keep], f"{self.source}[{start}:{stop}]")
+        return self.subset(keep, f"{self.source}[{start}:{stop}]")
 
 
-def _check_samples(t: ArrayLike, q: ArrayLike, source: str) -> tuple[Array, Array]:
+def _where(source: str, lines: tuple[int, ...] | None, i: int) -> str:
+    return f"{source}: line {lines[i]}" if lines is not None else f"{source}: sample {i}"
+
+
+def _check_samples(
+    t: ArrayLike, q: ArrayLike, source: str, lines: tuple[int, ...] | None = None
+) -> tuple[Array, Array]:
     t_arr = np.ascontiguousarray(t, dtype=np.float64)
     q_arr = np.ascontiguousarray(q, dtype=np.float64)
     if t_arr.ndim != 1:
@@ -143,25 +200,81 @@ def _check_samples(t: ArrayLike, q: ArrayLike, source: str) -> tuple[Array, Arra
     if t_arr.shape[0] < 2:
         raise config_error(f"{source}: need at least 2 samples, got {t_arr.shape[0]}")
     if not np.all(np.isfinite(t_arr)):
-        raise config_error(f"{source}: time has non-finite values")
-    bad = np.flatnonzero(np.diff(t_arr) <= 0.0)
+        i = int(np.flatnonzero(~np.isfinite(t_arr))[0])
+        raise config_error(f"{_where(source, lines, i)}: time is not finite")
+    step = np.diff(t_arr)
+    bad = np.flatnonzero(~(step >= MIN_TIME_STEP))
     if bad.size:
         i = int(bad[0])
+        now, before = float(t_arr[i + 1]), float(t_arr[i])
+        if now <= before:
+            problem = "time must be strictly increasing"
+        else:
+            problem = f"a time step of {now - before:.3g} s is below {MIN_TIME_STEP:g} s"
         raise config_error(
-            f"{source}: time must be strictly increasing; sample {i + 1} "
-            f"(t = {float(t_arr[i + 1])!r}) does not follow sample {i} (t = {float(t_arr[i])!r})"
+            f"{_where(source, lines, i + 1)}: {problem}; t = {now!r} s follows t = {before!r} s"
         )
     if not np.all(np.isfinite(q_arr)):
         j, i = (int(v) for v in np.argwhere(~np.isfinite(q_arr))[0])
         joint = ("hip", "knee")[j]
-        raise config_error(f"{source}: {joint} angle at sample {i} is not finite")
+        raise config_error(f"{_where(source, lines, i)}: {joint} angle is not finite")
     return t_arr, q_arr
 
 
 # --------------------------------------------------------------------------- loaders
 
 
-def load_csv(path: str | Path) -> GaitSamples:
+def _options(
+    units: str | None, columns: Sequence[str] | None, side: str | None, source: str
+) -> tuple[str | None, tuple[str, str, str] | None, str | None]:
+    """Check the loader options shared by every format."""
+    if units is not None and units not in UNITS:
+        raise config_error(f"{source}: units must be 'rad' or 'deg', got {shown(units)}")
+    if side is not None and side not in SIDES:
+        raise config_error(f"{source}: side must be 'r' or 'l', got {shown(side)}")
+    names: tuple[str, str, str] | None = None
+    if columns is not None:
+        if isinstance(columns, str) or len(columns) != 3:
+            raise config_error(
+                f"{source}: columns must name 3 columns (time, hip, knee), got {shown(columns)}"
+            )
+        if not all(isinstance(c, str) and c for c in columns) or len(set(columns)) != 3:
+            raise config_error(
+                f"{source}: columns must be 3 different non-empty names, got {shown(columns)}"
+            )
+        names = (columns[0], columns[1], columns[2])
+        if side is not None:
+            raise config_error(f"{source}: give either columns or side, not both")
+    return units, names, side
+
+
+def _find_columns(
+    labels: Sequence[str], wanted: Sequence[str], source: str, line: int
+) -> list[int]:
+    found = []
+    for name in wanted:
+        if name not in labels:
+            raise config_error(
+                f"{source}: line {line}: missing column {shown(name)} (columns: "
+                f"{shown(' '.join(labels))})"
+            )
+        found.append(list(labels).index(name))
+    return found
+
+
+def _number(cell: str, label: str, where: str) -> float:
+    try:
+        return float(cell)
+    except ValueError:
+        raise config_error(f"{where}: {label} is not a number: {shown(cell.strip())}") from None
+
+
+def load_csv(
+    path: str | Path,
+    *,
+    units: str | None = None,
+    columns: Sequence[str] | None = None,
+) -> GaitSamples:
     """Load a CSV file with columns ``time_s, hip_flexion_rad, knee_flexion_rad``.
 
     This is the format of the bundled stride: angles in radians, knee **flexion**
@@ -170,7 +283,12 @@ def load_csv(path: str | Path) -> GaitSamples:
     Parameters
     ----------
     path : str or Path
-        The CSV file.
+        The CSV file (UTF-8, with or without a byte-order mark).
+    units : {"rad", "deg"}, optional
+        Units of the angle columns; default radians (what the standard header says).
+    columns : (str, str, str), optional
+        Names of the time (s), hip flexion and knee **flexion** columns, in that order;
+        the file may then have other columns too. Default: exactly the standard header.
 
     Returns
     -------
@@ -179,13 +297,13 @@ def load_csv(path: str | Path) -> GaitSamples:
     Raises
     ------
     ConfigError
-        If the header differs, a value does not parse, or the samples are invalid
-        (see :class:`GaitSamples`).
+        If the header differs, a value does not parse, the file is not a regular UTF-8
+        file, or the samples are invalid (see :class:`GaitSamples`).
     OSError
         If the file cannot be read.
     """
     path = Path(path)
-    return _parse_csv(path.read_text(encoding="utf-8"), str(path))
+    return _parse_csv(read_text(path), str(path), units=units, columns=columns)
 
 
 def load_bundled() -> GaitSamples:
@@ -196,47 +314,77 @@ def load_bundled() -> GaitSamples:
     GaitSamples
         All 75 rows, including the last one (the next heel strike).
     """
-    text = (
+    return _parse_csv(_bundled_text(), BUNDLED_CSV)
+
+
+def _bundled_text() -> str:
+    return (
         resources.files("exoctl").joinpath("data").joinpath(BUNDLED_CSV).read_text(encoding="utf-8")
     )
-    return _parse_csv(text, BUNDLED_CSV)
 
 
-def _parse_csv(text: str, source: str) -> GaitSamples:
+def _parse_csv(
+    text: str,
+    source: str,
+    *,
+    units: str | None = None,
+    columns: Sequence[str] | None = None,
+) -> GaitSamples:
+    units, names, _ = _options(units, columns, None, source)
     reader = csv.reader(io.StringIO(text))
-    header = next(reader, None)
-    if header is None or tuple(c.strip() for c in header) != _CSV_COLUMNS:
-        raise config_error(
-            f"{source}: line 1: expected the header {','.join(_CSV_COLUMNS)}, got "
-            f"{','.join(header) if header else 'an empty file'}"
-        )
+    try:
+        header = [c.strip() for c in next(reader, [])]
+    except csv.Error as exc:
+        raise config_error(f"{source}: line 1: {exc}") from None
+    if names is None:
+        if tuple(header) != _CSV_COLUMNS:
+            raise config_error(
+                f"{source}: line 1: expected the header {','.join(_CSV_COLUMNS)}, got "
+                f"{shown(','.join(header)) if header else 'an empty file'}"
+            )
+        names = _CSV_COLUMNS
+    index = _find_columns(header, names, source, 1)
     rows: list[tuple[float, float, float]] = []
-    for row in reader:
+    lines: list[int] = []
+    while True:
+        try:
+            row = next(reader, None)
+        except csv.Error as exc:
+            raise config_error(f"{source}: line {reader.line_num}: {exc}") from None
+        if row is None:
+            break
         line = reader.line_num
         if not row or all(not c.strip() for c in row):
             continue
-        if len(row) != 3:
-            raise config_error(f"{source}: line {line}: expected 3 values, got {len(row)}")
-        try:
-            t, hip, knee = (float(c) for c in row)
-        except ValueError as exc:
-            raise config_error(f"{source}: line {line}: {exc}") from None
+        if len(row) != len(header):
+            raise config_error(
+                f"{source}: line {line}: expected {len(header)} values, got {len(row)}"
+            )
+        where = f"{source}: line {line}"
+        t, hip, knee = (_number(row[i], names[k], where) for k, i in enumerate(index))
         rows.append((t, hip, knee))
+        lines.append(line)
     data = np.array(rows, dtype=np.float64).reshape(-1, 3)
     q = np.vstack([data[:, 1], -data[:, 2]])
-    return GaitSamples(data[:, 0], q, source)
+    if units == "deg":
+        q = np.deg2rad(q)
+    return GaitSamples(data[:, 0], q, source, tuple(lines))
 
 
 def load_mot(
     path: str | Path,
     *,
     window: tuple[float, float] | None = None,
+    units: str | None = None,
+    columns: Sequence[str] | None = None,
+    side: str | None = None,
 ) -> GaitSamples:
-    """Load an OpenSim motion/storage file (``.mot``, ``.sto``) with the right leg's angles.
+    """Load an OpenSim motion/storage file (``.mot``, ``.sto``) with one leg's angles.
 
-    The header's ``inDegrees=yes|no`` line decides the units; the columns used are
-    ``time``, ``hip_flexion_r`` and ``knee_angle_r``. OpenSim's ``knee_angle_r`` is
-    negative in flexion, which is exoctl's ``q2`` already, so only units are converted.
+    The header's ``inDegrees=yes|no`` line decides the units unless `units` is given;
+    the columns used are ``time``, ``hip_flexion_<side>`` and ``knee_angle_<side>``.
+    OpenSim's knee angle is negative in flexion, which is exoctl's ``q2`` already, so
+    only units are converted.
 
     Parameters
     ----------
@@ -245,6 +393,14 @@ def load_mot(
     window : (float, float), optional
         Keep only samples with ``start <= t <= stop`` (see :meth:`GaitSamples.window`),
         e.g. one stride out of a longer trial.
+    units : {"rad", "deg"}, optional
+        Units of the angles, overriding the header's ``inDegrees`` (required if the
+        header has none).
+    columns : (str, str, str), optional
+        Names of the time, hip flexion and knee angle (negative in flexion) columns,
+        instead of the ones `side` chooses.
+    side : {"r", "l"}, optional
+        Which leg; default ``"r"``.
 
     Returns
     -------
@@ -253,17 +409,25 @@ def load_mot(
     Raises
     ------
     ConfigError
-        If the header has no ``endheader`` or no ``inDegrees`` line, a column is
+        If the header has no ``endheader`` line, the units are unknown, a column is
         missing, a row does not parse, or the samples are invalid.
     OSError
         If the file cannot be read.
     """
     path = Path(path)
-    samples = _parse_mot(path.read_text(encoding="utf-8"), str(path))
+    samples = _parse_mot(read_text(path), str(path), units=units, columns=columns, side=side)
     return samples if window is None else samples.window(*window)
 
 
-def _parse_mot(text: str, source: str) -> GaitSamples:
+def _parse_mot(
+    text: str,
+    source: str,
+    *,
+    units: str | None = None,
+    columns: Sequence[str] | None = None,
+    side: str | None = None,
+) -> GaitSamples:
+    units, names, side = _options(units, columns, side, source)
     lines = text.splitlines()
     in_degrees: bool | None = None
     end = None
@@ -273,30 +437,32 @@ def _parse_mot(text: str, source: str) -> GaitSamples:
             end = n
             break
         key, sep, value = line.partition("=")
-        if sep and key.strip().lower() == "indegrees":
+        if sep and key.strip().lower() == "indegrees" and units is None:
             flag = value.strip().lower()
             if flag not in ("yes", "no"):
                 raise config_error(
-                    f"{source}: line {n + 1}: inDegrees must be 'yes' or 'no', got {value!r}"
+                    f"{source}: line {n + 1}: inDegrees must be 'yes' or 'no', got "
+                    f"{shown(value.strip())}"
                 )
             in_degrees = flag == "yes"
     if end is None:
         raise config_error(f"{source}: no 'endheader' line; not an OpenSim .mot/.sto file")
+    if units is not None:
+        in_degrees = units == "deg"
     if in_degrees is None:
         raise config_error(
-            f"{source}: the header has no inDegrees=yes/no line, so the units are unknown"
+            f"{source}: the header has no inDegrees=yes/no line, so the units are unknown "
+            "(give units = 'rad' or 'deg')"
         )
     if end + 1 >= len(lines):
         raise config_error(f"{source}: no column labels after 'endheader'")
     labels = lines[end + 1].split()
-    columns = []
-    for name in ("time", _MOT_HIP, _MOT_KNEE):
-        if name not in labels:
-            raise config_error(
-                f"{source}: line {end + 2}: missing column {name!r} (columns: {', '.join(labels)})"
-            )
-        columns.append(labels.index(name))
+    if names is None:
+        leg = side or "r"
+        names = ("time", f"hip_flexion_{leg}", f"knee_angle_{leg}")
+    index = _find_columns(labels, names, source, end + 2)
     rows: list[list[float]] = []
+    numbers: list[int] = []
     for n in range(end + 2, len(lines)):
         fields = lines[n].split()
         if not fields:
@@ -305,19 +471,23 @@ def _parse_mot(text: str, source: str) -> GaitSamples:
             raise config_error(
                 f"{source}: line {n + 1}: expected {len(labels)} values, got {len(fields)}"
             )
-        try:
-            rows.append([float(fields[c]) for c in columns])
-        except ValueError as exc:
-            raise config_error(f"{source}: line {n + 1}: {exc}") from None
+        where = f"{source}: line {n + 1}"
+        rows.append([_number(fields[i], names[k], where) for k, i in enumerate(index)])
+        numbers.append(n + 1)
     data = np.array(rows, dtype=np.float64).reshape(-1, 3)
     q = data[:, 1:].T
     if in_degrees:
         q = np.deg2rad(q)
-    return GaitSamples(data[:, 0], q, source)
+    return GaitSamples(data[:, 0], q, source, tuple(numbers))
 
 
 def load(
-    path: str | Path | None = None, *, window: tuple[float, float] | None = None
+    path: str | Path | None = None,
+    *,
+    window: tuple[float, float] | None = None,
+    units: str | None = None,
+    columns: Sequence[str] | None = None,
+    side: str | None = None,
 ) -> GaitSamples:
     """Load gait samples from a file, choosing the loader by file extension.
 
@@ -328,6 +498,10 @@ def load(
         ``None`` loads the bundled stride.
     window : (float, float), optional
         Keep only samples in this time window (see :meth:`GaitSamples.window`).
+    units, columns : optional
+        As in :func:`load_csv` / :func:`load_mot`.
+    side : {"r", "l"}, optional
+        The leg of a ``.mot``/``.sto`` file (:func:`load_mot`); refused for a CSV.
 
     Returns
     -------
@@ -336,22 +510,27 @@ def load(
     Raises
     ------
     ConfigError
-        For an unknown extension or invalid file contents.
+        For an unknown extension, options that do not fit the format, or invalid file
+        contents.
     OSError
         If the file cannot be read.
     """
+    suffix = ".csv" if path is None else Path(path).suffix.lower()
+    if suffix == ".csv" and side is not None:
+        raise config_error(
+            f"{path or BUNDLED_CSV}: side applies to OpenSim .mot/.sto files; for a CSV "
+            "name the columns instead"
+        )
     if path is None:
-        samples = load_bundled()
+        samples = _parse_csv(_bundled_text(), BUNDLED_CSV, units=units, columns=columns)
+    elif suffix == ".csv":
+        samples = load_csv(path, units=units, columns=columns)
+    elif suffix in (".mot", ".sto"):
+        samples = load_mot(path, units=units, columns=columns, side=side)
     else:
-        suffix = Path(path).suffix.lower()
-        if suffix == ".csv":
-            samples = load_csv(path)
-        elif suffix in (".mot", ".sto"):
-            samples = load_mot(path)
-        else:
-            raise config_error(
-                f"{path}: unknown reference file type {suffix!r}; expected .csv, .mot or .sto"
-            )
+        raise config_error(
+            f"{path}: unknown reference file type {shown(suffix)}; expected .csv, .mot or .sto"
+        )
     return samples if window is None else samples.window(*window)
 
 
@@ -494,7 +673,13 @@ def fit_fourier(
         raise config_error(f"{harmonics} harmonics need at least {unknowns} samples, got {n}")
     phase = np.outer(t_arr, np.arange(1, harmonics + 1) * (2.0 * math.pi / period))
     design = np.hstack([np.ones((n, 1)), np.cos(phase), np.sin(phase)])
-    coef, _, rank, _ = np.linalg.lstsq(design, q_arr.T, rcond=None)
+    try:
+        coef, _, rank, _ = np.linalg.lstsq(design, q_arr.T, rcond=None)
+    except np.linalg.LinAlgError as exc:
+        raise config_error(
+            f"the samples cannot be fitted with {harmonics} harmonics and period {period!r} s "
+            f"({exc})"
+        ) from None
     if rank < unknowns:
         raise config_error(
             f"the samples do not determine {harmonics} harmonics with period {period!r} s "
@@ -539,8 +724,178 @@ def cycle_period(samples: GaitSamples, *, closed: bool = True) -> tuple[GaitSamp
             f"{samples.source}: samples are not uniformly spaced (spacing varies by "
             f"{spread:.2%}), so the period cannot be derived from them"
         )
-    kept = GaitSamples(samples.t[:-1], samples.q[:, :-1], samples.source) if closed else samples
+    kept = samples.subset(slice(0, -1)) if closed else samples
     return kept, spacing * len(kept)
+
+
+def _seam_deg(samples: GaitSamples, closed: bool) -> Array:
+    """Per joint, how far the stride's end is from its start, degrees.
+
+    Closed: the last sample (the next cycle's first) against the first. Open: the
+    sample after the last one, extrapolated linearly, against the first.
+    """
+    q = samples.q
+    after = q[:, -1] if closed else 2.0 * q[:, -1] - q[:, -2]
+    gap: Array = np.degrees(np.abs(after - q[:, 0]))
+    return gap
+
+
+def check_plausible(samples: GaitSamples, *, closed: bool = True) -> None:
+    """Refuse a stride that is surely wrong: degrees as radians, ms as s, not one stride.
+
+    Parameters
+    ----------
+    samples : GaitSamples
+        The stride as it will be fitted (see :func:`fit_cycle`).
+    closed : bool
+        As in :func:`cycle_period`.
+
+    Raises
+    ------
+    ConfigError
+        If an angle exceeds :data:`ANGLE_LIMIT` (pi rad), the period is outside
+        :data:`PERIOD_RANGE`, or the end is more than :data:`SEAM_LIMIT_DEG` from the
+        start. The message says what looks wrong and how to say otherwise.
+    """
+    override = "if the data are right, set checks = false in [reference] (--no-checks)"
+    big = np.abs(samples.q) > ANGLE_LIMIT
+    if np.any(big):
+        j, i = (int(v) for v in np.argwhere(big.T)[0][::-1])
+        joint = ("hip", "knee")[j]
+        raise config_error(
+            f"{samples.where(i)}: {joint} angle {float(samples.q[j, i]):.4g} rad is beyond "
+            f"+-pi rad, which no joint reaches; are the angles in degrees? Say so with "
+            f"units = 'deg' in [reference] (--units deg), or {override}"
+        )
+    _, period = cycle_period(samples, closed=closed)
+    low, high = PERIOD_RANGE
+    if not low <= period <= high:
+        hint = (
+            "is time in milliseconds? Convert it to seconds"
+            if period > high
+            else "is time in a unit other than seconds? Convert it to seconds"
+        )
+        raise config_error(
+            f"{samples.source}: a stride period of {period:.5g} s is outside {low:g}..{high:g} s "
+            f"({len(samples)} samples, {float(samples.t[1] - samples.t[0]):.4g} s apart); "
+            f"{hint}, or {override}"
+        )
+    seam = _seam_deg(samples, closed)
+    if np.any(seam > SEAM_LIMIT_DEG):
+        j = int(np.argmax(seam))
+        joint = ("hip", "knee")[j]
+        what = "last sample" if closed else "sample after the last"
+        raise config_error(
+            f"{samples.source}: the {joint} angle at the end of the stride is "
+            f"{float(seam[j]):.1f} deg from the start ({what} vs the first; at most "
+            f"{SEAM_LIMIT_DEG:g} deg expected), so these samples are not one stride; select "
+            "one with window = [start, stop] (--window), set closed = false if the last "
+            f"sample is not the next stride's first (--open), or {override}"
+        )
+
+
+@dataclass(frozen=True)
+class FitReport:
+    """How well the periodic series fits the stride: what ``exoctl ref check`` prints.
+
+    Attributes
+    ----------
+    source : str
+        Where the samples came from.
+    samples : int
+        Samples fitted.
+    harmonics : int
+        Harmonics of the series.
+    period : float
+        Period, s.
+    max_residual_deg, rms_residual_deg : (float, float)
+        Largest and RMS ``|fit - data|`` at the samples, hip and knee, degrees.
+    seam_deg : (float, float)
+        How far the stride's end is from its start, hip and knee, degrees.
+    range_deg : ((float, float), (float, float))
+        Smallest and largest angle, hip and knee, degrees.
+    """
+
+    source: str
+    samples: int
+    harmonics: int
+    period: float
+    max_residual_deg: tuple[float, float]
+    rms_residual_deg: tuple[float, float]
+    seam_deg: tuple[float, float]
+    range_deg: tuple[tuple[float, float], tuple[float, float]]
+
+    def summary(self) -> str:
+        """One line: source, harmonics, period, largest residual."""
+        hip, knee = self.max_residual_deg
+        return (
+            f"reference {self.source}: {self.harmonics} harmonics, period {self.period:.4f} s, "
+            f"max residual {hip:.2f} deg hip, {knee:.2f} deg knee ({self.samples} samples)"
+        )
+
+    def to_dict(self) -> dict[str, object]:
+        """The report as plain data (for ``fit_report.json``), with units in the keys."""
+        return {
+            "source": self.source,
+            "samples": self.samples,
+            "harmonics": self.harmonics,
+            "period_s": self.period,
+            "max_residual_deg": list(self.max_residual_deg),
+            "rms_residual_deg": list(self.rms_residual_deg),
+            "seam_deg": list(self.seam_deg),
+            "range_deg": [list(r) for r in self.range_deg],
+        }
+
+
+def _pair(values: Array) -> tuple[float, float]:
+    return float(values[0]), float(values[1])
+
+
+def fit_cycle_report(
+    samples: GaitSamples,
+    harmonics: int = DEFAULT_HARMONICS,
+    *,
+    closed: bool = True,
+    checks: bool = True,
+) -> tuple[FourierSeries, FitReport]:
+    """:func:`fit_cycle`, and how well the series fits the samples.
+
+    Parameters
+    ----------
+    samples, harmonics, closed, checks
+        As in :func:`fit_cycle`.
+
+    Returns
+    -------
+    series : FourierSeries
+    report : FitReport
+
+    Raises
+    ------
+    ConfigError
+        As :func:`fit_cycle`.
+    """
+    if checks:
+        check_plausible(samples, closed=closed)
+    cycle, period = cycle_period(samples, closed=closed)
+    t = cycle.t - cycle.t[0]
+    series = fit_fourier(t, cycle.q, harmonics=harmonics, period=period)
+    residual = np.degrees(np.abs(series.position(t) - cycle.q))
+    degrees = np.degrees(samples.q)
+    report = FitReport(
+        source=samples.source,
+        samples=len(cycle),
+        harmonics=series.harmonics,
+        period=period,
+        max_residual_deg=_pair(residual.max(axis=1)),
+        rms_residual_deg=_pair(np.sqrt(np.mean(residual**2, axis=1))),
+        seam_deg=_pair(_seam_deg(samples, closed)),
+        range_deg=(
+            (float(degrees[0].min()), float(degrees[0].max())),
+            (float(degrees[1].min()), float(degrees[1].max())),
+        ),
+    )
+    return series, report
 
 
 def fit_cycle(
@@ -548,6 +903,7 @@ def fit_cycle(
     harmonics: int = DEFAULT_HARMONICS,
     *,
     closed: bool = True,
+    checks: bool = True,
 ) -> FourierSeries:
     """Fit one uniformly sampled gait cycle with a periodic Fourier series.
 
@@ -560,6 +916,9 @@ def fit_cycle(
     closed : bool
         ``True`` if the last sample repeats the cycle start (next heel strike); it is
         dropped and the period is ``spacing x kept samples``. See :func:`cycle_period`.
+    checks : bool
+        Refuse a stride that is surely wrong (:func:`check_plausible`); ``False`` fits
+        it anyway.
 
     Returns
     -------
@@ -569,7 +928,6 @@ def fit_cycle(
     Raises
     ------
     ConfigError
-        As :func:`cycle_period` and :func:`fit_fourier`.
+        As :func:`check_plausible`, :func:`cycle_period` and :func:`fit_fourier`.
     """
-    cycle, period = cycle_period(samples, closed=closed)
-    return fit_fourier(cycle.t - cycle.t[0], cycle.q, harmonics=harmonics, period=period)
+    return fit_cycle_report(samples, harmonics, closed=closed, checks=checks)[0]

@@ -42,9 +42,12 @@ from exoctl._core import DEFAULT_SUBSTEPS
 from exoctl._validate import config_error
 from exoctl.reference import (
     DEFAULT_HARMONICS,
+    SIDES,
+    UNITS,
+    FitReport,
     FourierSeries,
     GaitSamples,
-    fit_cycle,
+    fit_cycle_report,
     load,
 )
 
@@ -442,12 +445,28 @@ class ReferenceSpec:
     closed : bool
         ``True`` if the last sample is the start of the next cycle (as in the bundled
         stride); it is dropped before the fit. See :func:`exoctl.reference.fit_cycle`.
+    units : {"rad", "deg"} or None
+        Units of the file's angles; ``None``: what the file says (CSV: radians; OpenSim:
+        its ``inDegrees`` line).
+    columns : (str, str, str) or None
+        Names of the time, hip and knee columns (see :func:`exoctl.reference.load`);
+        ``None``: the format's standard names.
+    side : {"r", "l"} or None
+        The leg of an OpenSim ``.mot``/``.sto`` file (``hip_flexion_l``,
+        ``knee_angle_l``); ``None`` is the right leg.
+    checks : bool
+        Refuse a reference that is surely wrong (angles beyond pi rad, a period outside
+        0.3..5 s, an end far from the start; :func:`exoctl.reference.check_plausible`).
     """
 
     path: str | None = None
     harmonics: int = DEFAULT_HARMONICS
     window: tuple[float, float] | None = None
     closed: bool = True
+    units: str | None = None
+    columns: tuple[str, str, str] | None = None
+    side: str | None = None
+    checks: bool = True
 
     def __post_init__(self) -> None:
         if self.path is not None:
@@ -467,8 +486,31 @@ class ReferenceSpec:
             if not w[0] < w[1]:
                 raise config_error(f"ReferenceSpec.window must have start < stop, got {w}")
             object.__setattr__(self, "window", w)
-        if not isinstance(self.closed, bool):
-            raise config_error(f"ReferenceSpec.closed must be true or false, got {self.closed!r}")
+        for flag in ("closed", "checks"):
+            if not isinstance(getattr(self, flag), bool):
+                raise config_error(
+                    f"ReferenceSpec.{flag} must be true or false, got {v.shown(getattr(self, flag))}"
+                )
+        if self.units is not None:
+            v.choice("ReferenceSpec.units", self.units, UNITS)
+        if self.side is not None:
+            v.choice("ReferenceSpec.side", self.side, SIDES)
+        if self.columns is not None:
+            names = self.columns
+            if (
+                isinstance(names, (str, bytes))
+                or not isinstance(names, Sequence)
+                or len(names) != 3
+                or not all(isinstance(c, str) and c for c in names)
+                or len(set(names)) != 3
+            ):
+                raise config_error(
+                    "ReferenceSpec.columns must be 3 different column names (time, hip, "
+                    f"knee), got {v.shown(names)}"
+                )
+            object.__setattr__(self, "columns", tuple(names))
+            if self.side is not None:
+                raise config_error("ReferenceSpec: give either columns or side, not both")
 
     def samples(self) -> GaitSamples:
         """Load the reference samples (the bundled stride when `path` is ``None``).
@@ -484,7 +526,30 @@ class ReferenceSpec:
         OSError
             If the file cannot be read.
         """
-        return load(self.path, window=self.window)
+        return load(
+            self.path, window=self.window, units=self.units, columns=self.columns, side=self.side
+        )
+
+    def fit(self) -> tuple[FourierSeries, FitReport]:
+        """Load and fit the reference; also say how well the series fits the samples.
+
+        Returns
+        -------
+        series : FourierSeries
+            ``t = 0`` is the first sample (the heel strike for the bundled stride).
+        report : FitReport
+            Harmonics, period, residuals (see :func:`exoctl.reference.fit_cycle_report`).
+
+        Raises
+        ------
+        ConfigError
+            For invalid file contents or (with `checks`) a surely wrong reference.
+        OSError
+            If the file cannot be read.
+        """
+        return fit_cycle_report(
+            self.samples(), self.harmonics, closed=self.closed, checks=self.checks
+        )
 
     def series(self) -> FourierSeries:
         """Load and fit the reference: a periodic series with analytic derivatives.
@@ -494,7 +559,7 @@ class ReferenceSpec:
         FourierSeries
             ``t = 0`` is the first sample (the heel strike for the bundled stride).
         """
-        return fit_cycle(self.samples(), self.harmonics, closed=self.closed)
+        return self.fit()[0]
 
     def to_dict(self) -> dict[str, Any]:
         """Return the ``[reference]`` TOML table (``None`` values are left out)."""
@@ -505,6 +570,11 @@ class ReferenceSpec:
         if self.window is not None:
             out["window"] = list(self.window)
         out["closed"] = self.closed
+        for name in ("units", "columns", "side"):
+            value = getattr(self, name)
+            if value is not None:
+                out[name] = list(value) if name == "columns" else value
+        out["checks"] = self.checks
         return out
 
     @classmethod
@@ -519,7 +589,8 @@ class ReferenceSpec:
         Parameters
         ----------
         table : mapping
-            Keys ``path``, ``harmonics``, ``window``, ``closed``.
+            Keys ``path``, ``harmonics``, ``window``, ``closed``, ``units``,
+            ``columns``, ``side``, ``checks``.
         where : str
             Name of the table, for error messages.
         base_dir : Path, optional
@@ -1084,10 +1155,14 @@ class Scenario:
         Raises
         ------
         ConfigError
-            As :meth:`from_toml`.
+            As :meth:`from_toml`; also if the file is not a regular UTF-8 file of at
+            most 1 MiB, or nests arrays/inline tables deeper than 32 levels
+            (:func:`exoctl._io.read_toml_text`).
         OSError
-            If the file cannot be read.
+            If the file does not exist or cannot be opened.
         """
+        from exoctl._io import read_toml_text
+
         path = Path(path)
-        text = path.read_text(encoding="utf-8")
+        text = read_toml_text(path)  # ConfigError: not a regular UTF-8 file, too large
         return cls.from_toml(text, source=str(path), base_dir=path.parent)
