@@ -303,15 +303,20 @@ class OutputSet:
     Raises
     ------
     OSError
-        On entering: the target is empty text, is not a directory, holds files (without
+        When built: the target has no name (``""``, ``"."``, ``"/"``). On entering:
+        the target is not a directory, holds files (without
         `force`) or files that are not `ours`, or another process holds its lock; also
         any error creating the parent or the temporary directory. On :meth:`commit`:
         the same target checks and rename errors.
     """
 
     def __init__(self, target: Path, *, force: bool, ours: Callable[[str], bool]) -> None:
-        if not str(target).strip():
-            raise OSError(errno.EINVAL, "the output directory must not be empty", "''")
+        # Path("") is Path("."): the current directory, which has no name of its own
+        # to stage and lock beside (and usually holds other files).
+        if not str(target).strip() or Path(target).name in ("", ".", ".."):
+            raise OSError(
+                errno.EINVAL, "an output directory needs a name of its own", repr(str(target))
+            )
         self.target = Path(target)
         self.force = force
         self.ours = ours

@@ -409,7 +409,7 @@ def _write(write: Callable[[], _T]) -> _T:
 
 @contextlib.contextmanager
 def _output_set(out: Path, force: bool) -> Iterator[OutputSet]:
-    outputs = OutputSet(out, force=force, ours=_is_output)
+    outputs = _write(partial(OutputSet, out, force=force, ours=_is_output))
     _write(outputs.__enter__)
     try:
         yield outputs

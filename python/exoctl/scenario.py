@@ -487,9 +487,10 @@ class ReferenceSpec:
                 raise config_error(f"ReferenceSpec.window must have start < stop, got {w}")
             object.__setattr__(self, "window", w)
         for flag in ("closed", "checks"):
-            if not isinstance(getattr(self, flag), bool):
+            value = getattr(self, flag)
+            if not isinstance(value, bool):
                 raise config_error(
-                    f"ReferenceSpec.{flag} must be true or false, got {v.shown(getattr(self, flag))}"
+                    f"ReferenceSpec.{flag} must be true or false, got {v.shown(value)}"
                 )
         if self.units is not None:
             v.choice("ReferenceSpec.units", self.units, UNITS)
