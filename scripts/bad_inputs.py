@@ -1,31 +1,75 @@
-"""Try each kind of bad input and each run-time fault through the public API.
+"""Try each kind of bad input and each run-time fault through the public API and the CLI.
 
-Prints two Markdown tables, bad inputs (input, exception type, message) and faults while
-running (what happens, what survives), that ``docs/reliability.md``
-embeds; ``tests/test_docs.py`` checks that the document still shows this output. Run from
-the repository root::
+Prints three Markdown tables, bad inputs (input, exception type, message), faults while
+running (what happens, what survives) and the ``exoctl`` command in trouble (exit status,
+message, what is on disk), that ``docs/reliability.md`` embeds; ``tests/test_docs.py``
+checks that the document still shows this output. Run from the repository root::
 
     python scripts/bad_inputs.py
 """
 
 from __future__ import annotations
 
+import contextlib
+import io
+import json
+import math
+import os
+import signal
+import subprocess
 import sys
 import tempfile
+import time
 from collections.abc import Callable
+from importlib import resources
 from pathlib import Path
 
 import exoctl
-from exoctl import DisturbanceSpec, LegSpec, LimitsSpec, ReferenceSpec, Scenario, reference
+from exoctl import DisturbanceSpec, LegSpec, LimitsSpec, ReferenceSpec, Scenario, cli, reference
+from exoctl._io import OutputSet
 
 PAPER = Scenario.paper()
 WORK = Path(tempfile.mkdtemp(prefix="exoctl-bad-inputs-"))
+HEADER = "time_s,hip_flexion_rad,knee_flexion_rad\n"
+BUNDLED = (
+    resources.files("exoctl").joinpath("data", reference.BUNDLED_CSV).read_text(encoding="utf-8")
+)
 
 
-def _file(name: str, text: str) -> Path:
+def _file(name: str, text: str | bytes) -> Path:
     path = WORK / name
-    path.write_text(text, encoding="utf-8")
+    if isinstance(text, bytes):
+        path.write_bytes(text)
+    else:
+        path.write_text(text, encoding="utf-8")
     return path
+
+
+def _scaled(name: str, time: float = 1.0, angle: float = 1.0, rows: int | None = None) -> Path:
+    """The bundled stride with time and angles scaled, or only its first `rows` rows."""
+    lines = BUNDLED.splitlines()
+    body = [[float(x) for x in row.split(",")] for row in lines[1:]][:rows]
+    text = "".join(f"{t * time!r},{h * angle!r},{k * angle!r}\n" for t, h, k in body)
+    return _file(name, lines[0] + "\n" + text)
+
+
+def _special(name: str, make: Callable[[Path], object]) -> Path:
+    path = WORK / name
+    if not path.exists() and not path.is_symlink():
+        make(path)
+    return path
+
+
+def _sparse(path: Path, size: int) -> None:
+    with path.open("wb") as f:
+        f.truncate(size)
+
+
+def _samples(samples: reference.GaitSamples) -> str:
+    return f"{len(samples)} samples"
+
+
+DEG = 180.0 / math.pi
 
 
 def _explicit_leg() -> exoctl.LegParams:
@@ -117,17 +161,97 @@ CASES: list[tuple[str, Callable[[], object]]] = [
         ),
     ),
     ("missing reference file", lambda: reference.load_csv(Path("/nonexistent/ref.csv"))),
+    ("scenario file is a directory", lambda: Scenario.load(WORK)),
+    ("reference file is a FIFO", lambda: reference.load_csv(_special("g.csv", os.mkfifo))),
+    (
+        "reference is /dev/zero behind a symlink",
+        lambda: reference.load_csv(_special("h.csv", lambda p: p.symlink_to("/dev/zero"))),
+    ),
+    (
+        "scenario file of 2 MiB",
+        lambda: Scenario.load(_special("big.toml", lambda p: _sparse(p, 2**21))),
+    ),
+    (
+        "reference file of 65 MiB",
+        lambda: reference.load_csv(_special("big.csv", lambda p: _sparse(p, 65 * 2**20))),
+    ),
+    (
+        "CSV with a UTF-8 byte-order mark",
+        lambda: _samples(reference.load_csv(_file("i.csv", b"\xef\xbb\xbf" + BUNDLED.encode()))),
+    ),
+    (
+        "CSV in Latin-1",
+        lambda: reference.load_csv(_file("j.csv", HEADER.encode() + b"0,0,0\n0.1,0,\xe9\n")),
+    ),
+    (
+        "TOML nested 5000 levels deep",
+        lambda: Scenario.load(_file("deep.toml", "[params]\nc = " + "[" * 5000 + "]" * 5000)),
+    ),
+    (
+        "time step of 1e-310 s",
+        lambda: reference.load_csv(
+            _file("k.csv", HEADER + "".join(f"{n * 1e-310!r},0.1,0.2\n" for n in range(30)))
+        ),
+    ),
+    (
+        "time going backwards",
+        lambda: reference.load_csv(_file("l.csv", HEADER + "0,0,0\n0.1,0,0\n0.05,0,0\n")),
+    ),
+    (
+        "5 MB controller name",
+        lambda: Scenario.from_toml(f'controller = "{"x" * 5_000_000}"', source="bad.toml"),
+    ),
+    (
+        "5 MB cell in a .mot",
+        lambda: reference.load_mot(
+            _file(
+                "m.mot",
+                "inDegrees=yes\nendheader\ntime\thip_flexion_r\tknee_angle_r\n"
+                f"0\t{'x' * 5_000_000}\t0\n",
+            )
+        ),
+    ),
+    (
+        "angles in degrees, header says rad",
+        lambda: ReferenceSpec(path=str(_scaled("deg.csv", angle=DEG))).fit(),
+    ),
+    (
+        "the same with units = 'deg'",
+        lambda: (
+            ReferenceSpec(path=str(_scaled("deg.csv", angle=DEG)), units="deg")
+            .fit()[1]
+            .summary()
+            .replace(str(WORK), "DIR")
+        ),
+    ),
+    (
+        "time in milliseconds",
+        lambda: ReferenceSpec(path=str(_scaled("ms.csv", time=1000.0))).fit(),
+    ),
+    (
+        "half a stride",
+        lambda: ReferenceSpec(path=str(_scaled("half.csv", rows=38))).fit(),
+    ),
+    ("side = 'l' for a CSV", lambda: ReferenceSpec(side="l").samples()),
+    (
+        "columns and side together",
+        lambda: ReferenceSpec(columns=("time", "hip_flexion_l", "knee_angle_l"), side="l"),
+    ),
+    ("units = 'grad'", lambda: ReferenceSpec(units="grad")),
 ]
+
+
+def _cell(text: str) -> str:
+    text = text.replace(str(WORK), "DIR").replace(f"pid {os.getpid()}", "pid PID")
+    return text.replace("|", "\\|").replace("\n", " ").strip()
 
 
 def _row(label: str, call: Callable[[], object]) -> str:
     try:
-        call()
+        value = call()
     except Exception as exc:
-        message = str(exc).replace("|", "\\|").replace("\n", " ")
-        message = message.replace(str(WORK), "DIR")
-        return f"| {label} | `{type(exc).__name__}` | {message} |"
-    return f"| {label} | (accepted) | |"
+        return f"| {label} | `{type(exc).__name__}` | {_cell(str(exc))} |"
+    return f"| {label} | (accepted) | {_cell(value) if isinstance(value, str) else ''} |"
 
 
 PROFILE = LimitsSpec.exoskeleton()
@@ -159,8 +283,157 @@ def _fault_row(label: str, scenario: Scenario) -> str:
     return f"| {label} | completes, max \\|e\\| = {worst:.4g} rad | {n} of {n} |"
 
 
+def _on_disk(out: Path, *, count: bool = True) -> str:
+    hidden = [p.name for p in out.parent.iterdir() if p.name.startswith(f".{out.name}.")]
+    extra = f", temporary files left: {', '.join(hidden)}" if hidden else ""
+    if not out.is_dir():
+        return "nothing" + extra
+    n = len(list(out.iterdir()))
+    manifest = out / "manifest.json"
+    status = json.loads(manifest.read_text())["status"] if manifest.is_file() else "no manifest"
+    files = f"{n} file{'s' if n != 1 else ''}, " if count else ""
+    return f"{files}{status}{extra}"
+
+
+def _exoctl(*argv: str) -> tuple[int, str]:
+    err = io.StringIO()
+    with contextlib.redirect_stdout(io.StringIO()), contextlib.redirect_stderr(err):
+        try:
+            status = cli.main(list(argv))
+        except SystemExit as exc:  # argparse
+            status = int(exc.code or 0)
+    lines = err.getvalue().strip().splitlines()
+    return status, lines[-1] if lines else ""
+
+
+def _subprocess(argv: list[str], **kwargs: object) -> tuple[int, str]:
+    proc = subprocess.run(
+        [sys.executable, "-m", "exoctl.cli", *argv],
+        cwd=WORK,
+        stderr=subprocess.PIPE,
+        text=True,
+        check=False,
+        **kwargs,  # type: ignore[arg-type]
+    )
+    lines = proc.stderr.strip().splitlines()
+    return proc.returncode, lines[-1] if lines else ""
+
+
+def _sigterm(out: Path) -> tuple[int, str]:
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "exoctl.cli", "paper", "--out", str(out)],
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+    deadline = time.monotonic() + 60.0
+    while not any(p.name.startswith(f".{out.name}.") for p in out.parent.iterdir()):
+        if time.monotonic() > deadline:
+            proc.kill()
+            break
+        time.sleep(0.02)
+    proc.send_signal(signal.SIGTERM)
+    _, stderr = proc.communicate()
+    return proc.returncode, stderr.strip().splitlines()[-1]
+
+
+def _cli_cases() -> list[tuple[str, Callable[[Path], tuple[int, str]]]]:
+    limited = _file(
+        "limited.toml",
+        PAPER.replace(
+            controller="ftsmc", params={"law": "literal"}, limits=LimitsSpec.exoskeleton()
+        ).to_toml(),
+    )
+    diverging = _file(
+        "diverging.toml", PAPER.replace(controller="csmc", params={"c": [1e9, 1e9]}).to_toml()
+    )
+    quick = _file("quick.toml", PAPER.replace(controller="csmc", duration=0.05).to_toml())
+    degrees = ReferenceSpec(path=str(_scaled("deg.csv", angle=DEG)))
+    wrong = _file("wrong-ref.toml", PAPER.replace(duration=0.05, reference=degrees).to_toml())
+
+    def held(out: Path) -> tuple[int, str]:
+        with OutputSet(out, force=False, ours=cli._is_output):
+            return _exoctl("run", str(quick), "--out", str(out))
+
+    def twice(*extra: str) -> Callable[[Path], tuple[int, str]]:
+        def run(out: Path) -> tuple[int, str]:
+            _exoctl("run", str(quick), "--out", str(out))
+            return _exoctl("run", str(quick), "--out", str(out), *extra)
+
+        return run
+
+    def foreign(out: Path) -> tuple[int, str]:
+        out.mkdir()
+        (out / "notes.txt").write_text("mine")
+        return _exoctl("run", str(quick), "--out", str(out), "--force")
+
+    def closed_stdout(out: Path) -> tuple[int, str]:
+        code = (
+            "import os, sys; os.close(1); from exoctl.cli import main; "
+            f"sys.exit(main(['run', {str(quick)!r}, '--out', {str(out)!r}]))"
+        )
+        proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
+        return proc.returncode, proc.stderr.strip()
+
+    def full_stdout(out: Path) -> tuple[int, str]:
+        with open("/dev/full", "w") as full:
+            return _subprocess(["run", str(quick), "--out", str(out)], stdout=full)
+
+    def head(out: Path) -> tuple[int, str]:
+        proc = subprocess.Popen(
+            [sys.executable, "-m", "exoctl.cli", "run", str(quick), "--out", str(out)],
+            stdout=subprocess.PIPE,
+            stderr=subprocess.PIPE,
+            text=True,
+        )
+        assert proc.stdout is not None
+        proc.stdout.readline()
+        proc.stdout.close()
+        _, stderr = proc.communicate()
+        return proc.returncode, stderr.strip()
+
+    return [
+        (
+            "`run`: FTSMC literal law, exoskeleton limits",
+            lambda out: _exoctl("run", str(limited), "--out", str(out)),
+        ),
+        (
+            "`run`: CSMC with c = 1e9 (diverges)",
+            lambda out: _exoctl("run", str(diverging), "--out", str(out)),
+        ),
+        (
+            "`run`: reference in degrees, header says rad",
+            lambda out: _exoctl("run", str(wrong), "--out", str(out)),
+        ),
+        ("`run` twice into one `--out`", twice()),
+        ("`run` twice into one `--out`, `--force`", twice("--force")),
+        ("`--force` over a directory with notes.txt", foreign),
+        ("`run` while another command writes that `--out`", held),
+        ("`--out ''`", lambda out: _exoctl("run", str(quick), "--out", "")),
+        ("`--out .`", lambda out: _exoctl("run", str(quick), "--out", ".")),
+        ("`paper`, SIGTERM during the first run", _sigterm),
+        ("`run \\| head -1`", head),
+        ("`run` with stdout closed", closed_stdout),
+        ("`run` with stdout on /dev/full", full_stdout),
+        (
+            "`ref check` of the degrees file",
+            lambda out: _exoctl("ref", "check", degrees.path or "", "--out", str(out) + ".png"),
+        ),
+    ]
+
+
+def _cli_row(label: str, case: Callable[[Path], tuple[int, str]], index: int) -> str:
+    out = WORK / f"out{index}"
+    status, message = case(out)
+    # How many runs finish before SIGTERM arrives depends on the machine.
+    disk = _on_disk(out, count="SIGTERM" not in label)
+    if label.startswith("`ref check`"):
+        disk = "the plot" if Path(str(out) + ".png").is_file() else "nothing"
+    return f"| {label} | {status} | {_cell(message) or '(none)'} | {disk} |"
+
+
 def main() -> int:
-    """Print both tables; return 0."""
+    """Print the three tables; return 0."""
     print("| bad input | raises | message |")
     print("|---|---|---|")
     for label, call in CASES:
@@ -170,6 +443,11 @@ def main() -> int:
     print("|---|---|---|")
     for label, scenario in FAULTS:
         print(_fault_row(label, scenario))
+    print()
+    print("| command | exit status | last line on stderr | output directory |")
+    print("|---|---|---|---|")
+    for index, (label, case) in enumerate(_cli_cases()):
+        print(_cli_row(label, case, index))
     return 0
 
 

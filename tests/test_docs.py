@@ -31,6 +31,6 @@ def test_reliability_tables_are_what_the_script_prints() -> None:
     )
     doc = (REPO / "docs" / "reliability.md").read_text(encoding="utf-8")
     tables = proc.stdout.strip().split("\n\n")
-    assert len(tables) == 2
+    assert len(tables) == 3
     for table in tables:
         assert table in doc, "docs/reliability.md is stale: rerun scripts/bad_inputs.py"
