@@ -327,7 +327,10 @@ def _sigterm(out: Path) -> tuple[int, str]:
         text=True,
     )
     deadline = time.monotonic() + 60.0
-    while not any(p.name.startswith(f".{out.name}.") for p in out.parent.iterdir()):
+    # Wait for the staging directory (the lock file comes first), i.e. a run has begun.
+    while not any(
+        p.name.startswith(f".{out.name}.") and p.suffix == ".tmp" for p in out.parent.iterdir()
+    ):
         if time.monotonic() > deadline:
             proc.kill()
             break

@@ -147,8 +147,9 @@ def test_columns_of_a_csv(tmp_path: Path) -> None:
     [
         ({"side": "l"}, "side applies to OpenSim .mot/.sto files"),
         ({"units": "grad"}, "units must be 'rad' or 'deg'"),
-        ({"columns": ("a", "b")}, "columns must name 3 columns"),
-        ({"columns": ("a", "a", "b")}, "3 different non-empty names"),
+        ({"columns": ("a", "b")}, "columns must be 3 different column names"),
+        ({"columns": ("a", "a", "b")}, "columns must be 3 different column names"),
+        ({"columns": 3}, "columns must be 3 different column names"),
     ],
 )
 def test_bad_loader_options(options: dict[str, object], message: str) -> None:
@@ -179,15 +180,15 @@ def test_reference_spec_fields_round_trip_and_validate(tmp_path: Path, ik_mot: P
     left = Scenario.paper().replace(reference=ReferenceSpec(path=str(ik_mot), side="l"))
     assert Scenario.from_toml(left.to_toml()).reference.side == "l"
     for kwargs, message in [
-        ({"units": "degrees"}, "ReferenceSpec.units must be one of 'rad', 'deg'"),
-        ({"side": "left"}, "ReferenceSpec.side must be one of 'r', 'l'"),
-        ({"columns": "time,hip,knee"}, "ReferenceSpec.columns must be 3 different"),
-        ({"columns": ("t", "h", "k"), "side": "l"}, "either columns or side"),
+        ({"units": "degrees"}, "ReferenceSpec: units must be 'rad' or 'deg', got 'degrees'"),
+        ({"side": "left"}, "ReferenceSpec: side must be 'r' or 'l'"),
+        ({"columns": "time,hip,knee"}, "ReferenceSpec: columns must be 3 different"),
+        ({"columns": ("t", "h", "k"), "side": "l"}, "ReferenceSpec: give either columns or side"),
         ({"checks": "no"}, "ReferenceSpec.checks must be true or false"),
     ]:
         with pytest.raises(ConfigError, match=message):
             ReferenceSpec(**kwargs)  # type: ignore[arg-type]
-    with pytest.raises(ConfigError, match=r"\[reference\] ReferenceSpec.units"):
+    with pytest.raises(ConfigError, match=r"\[reference\] ReferenceSpec: units"):
         Scenario.from_toml('[reference]\nunits = "grad"\n')
 
 

@@ -37,6 +37,7 @@ __all__ = [
     "atomic_save",
     "atomic_write",
     "atomic_writer",
+    "read_bytes",
     "read_text",
     "read_toml_text",
 ]

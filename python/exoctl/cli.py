@@ -410,8 +410,9 @@ def _write(write: Callable[[], _T]) -> _T:
 @contextlib.contextmanager
 def _output_set(out: Path, force: bool) -> Iterator[OutputSet]:
     outputs = _write(partial(OutputSet, out, force=force, ours=_is_output))
-    _write(outputs.__enter__)
     try:
+        # Inside the try: a signal just after entering still removes the staging.
+        _write(outputs.__enter__)
         yield outputs
     finally:
         outputs.__exit__(None, None, None)
@@ -458,14 +459,17 @@ def _produce(
                     stops[name] = stop
                     _error(f"{name}: {stop.message}")
                 _write(partial(write_timeseries, results[name], name, staged))
+            _write(
+                lambda: write_outputs(results, staged, scenario_toml, stops=stops, report=report)
+            )
         except KeyboardInterrupt:
-            # Keep the finished runs, as a set marked interrupted.
+            # Keep what is complete (the finished runs' time series, perhaps some
+            # figures), as a set marked interrupted.
             _write(partial(atomic_write, staged / "scenario.toml", scenario_toml))
             _write(partial(atomic_write, staged / "fit_report.json", _json(report.to_dict())))
             _write(partial(_write_manifest, command, "interrupted", staged))
             _write(outputs.commit)
             raise
-        _write(lambda: write_outputs(results, staged, scenario_toml, stops=stops, report=report))
         status = "partial" if stops else "complete"
         _write(partial(_write_manifest, command, status, staged))
         files = len(list(staged.iterdir()))

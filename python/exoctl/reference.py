@@ -58,6 +58,7 @@ __all__ = [
     "FitReport",
     "FourierSeries",
     "GaitSamples",
+    "check_options",
     "check_plausible",
     "cycle_period",
     "fit_cycle",
@@ -224,23 +225,45 @@ def _check_samples(
 # --------------------------------------------------------------------------- loaders
 
 
-def _options(
-    units: str | None, columns: Sequence[str] | None, side: str | None, source: str
+def check_options(
+    units: object, columns: object, side: object, source: str
 ) -> tuple[str | None, tuple[str, str, str] | None, str | None]:
-    """Check the loader options shared by every format."""
+    """Check the loader options shared by every format and by ``[reference]``.
+
+    Parameters
+    ----------
+    units, columns, side
+        As in :func:`load`.
+    source : str
+        Prefix of the messages (a file name, or ``ReferenceSpec``).
+
+    Returns
+    -------
+    (units, columns, side)
+        `columns` as a tuple of 3 names.
+
+    Raises
+    ------
+    ConfigError
+        For an unknown unit or side, columns that are not 3 different names, or both
+        columns and side.
+    """
     if units is not None and units not in UNITS:
         raise config_error(f"{source}: units must be 'rad' or 'deg', got {shown(units)}")
     if side is not None and side not in SIDES:
         raise config_error(f"{source}: side must be 'r' or 'l', got {shown(side)}")
     names: tuple[str, str, str] | None = None
     if columns is not None:
-        if isinstance(columns, str) or len(columns) != 3:
+        if (
+            isinstance(columns, (str, bytes))
+            or not isinstance(columns, Sequence)
+            or len(columns) != 3
+            or not all(isinstance(c, str) and c for c in columns)
+            or len(set(columns)) != 3
+        ):
             raise config_error(
-                f"{source}: columns must name 3 columns (time, hip, knee), got {shown(columns)}"
-            )
-        if not all(isinstance(c, str) and c for c in columns) or len(set(columns)) != 3:
-            raise config_error(
-                f"{source}: columns must be 3 different non-empty names, got {shown(columns)}"
+                f"{source}: columns must be 3 different column names (time, hip, knee), got "
+                f"{shown(columns)}"
             )
         names = (columns[0], columns[1], columns[2])
         if side is not None:
@@ -330,7 +353,7 @@ def _parse_csv(
     units: str | None = None,
     columns: Sequence[str] | None = None,
 ) -> GaitSamples:
-    units, names, _ = _options(units, columns, None, source)
+    units, names, _ = check_options(units, columns, None, source)
     reader = csv.reader(io.StringIO(text))
     try:
         header = [c.strip() for c in next(reader, [])]
@@ -427,7 +450,7 @@ def _parse_mot(
     columns: Sequence[str] | None = None,
     side: str | None = None,
 ) -> GaitSamples:
-    units, names, side = _options(units, columns, side, source)
+    units, names, side = check_options(units, columns, side, source)
     lines = text.splitlines()
     in_degrees: bool | None = None
     end = None

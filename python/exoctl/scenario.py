@@ -42,11 +42,10 @@ from exoctl._core import DEFAULT_SUBSTEPS
 from exoctl._validate import config_error
 from exoctl.reference import (
     DEFAULT_HARMONICS,
-    SIDES,
-    UNITS,
     FitReport,
     FourierSeries,
     GaitSamples,
+    check_options,
     fit_cycle_report,
     load,
 )
@@ -492,26 +491,8 @@ class ReferenceSpec:
                 raise config_error(
                     f"ReferenceSpec.{flag} must be true or false, got {v.shown(value)}"
                 )
-        if self.units is not None:
-            v.choice("ReferenceSpec.units", self.units, UNITS)
-        if self.side is not None:
-            v.choice("ReferenceSpec.side", self.side, SIDES)
-        if self.columns is not None:
-            names = self.columns
-            if (
-                isinstance(names, (str, bytes))
-                or not isinstance(names, Sequence)
-                or len(names) != 3
-                or not all(isinstance(c, str) and c for c in names)
-                or len(set(names)) != 3
-            ):
-                raise config_error(
-                    "ReferenceSpec.columns must be 3 different column names (time, hip, "
-                    f"knee), got {v.shown(names)}"
-                )
-            object.__setattr__(self, "columns", tuple(names))
-            if self.side is not None:
-                raise config_error("ReferenceSpec: give either columns or side, not both")
+        _, columns, _ = check_options(self.units, self.columns, self.side, "ReferenceSpec")
+        object.__setattr__(self, "columns", columns)
 
     def samples(self) -> GaitSamples:
         """Load the reference samples (the bundled stride when `path` is ``None``).
