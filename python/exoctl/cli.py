@@ -38,7 +38,8 @@ Exit status:
 - 2 invalid input (bad arguments, an unreadable or invalid scenario or reference file,
   a surely wrong reference, rejected parameters; message on stderr, no traceback);
 - 3 a simulation diverged (partial results written);
-- 4 a simulation stopped safely at a joint limit (partial results written);
+- 4 a simulation stopped safely at a joint limit (partial results written); with
+  several runs (``paper``), the status of the first run that stopped;
 - 130 interrupted (Ctrl-C); 143 terminated (SIGTERM).
 """
 

@@ -215,8 +215,9 @@ def reference_figure(samples: GaitSamples, series: FourierSeries, report: FitRep
     -------
     matplotlib.figure.Figure
     """
-    fig, axes = _new_figure(report.summary())
-    fig.suptitle(report.summary(), fontsize="small")
+    # Two lines: the source (often a long path), then the numbers.
+    fig, axes = _new_figure(report.summary().replace(": ", ":\n", 1))
+    fig.suptitle(fig.get_suptitle(), fontsize="small")
     t = samples.t - samples.t[0]
     span = max(float(t[-1]), 2.0 * series.period)
     grid = np.linspace(0.0, span, 1000)
