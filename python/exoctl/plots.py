@@ -25,6 +25,7 @@ wide over it, FTSMC dashed on top).
 from __future__ import annotations
 
 import math
+import warnings
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, replace
 from pathlib import Path
@@ -40,12 +41,15 @@ if TYPE_CHECKING:
     from matplotlib.axes import Axes
     from matplotlib.figure import Figure
 
+    from exoctl.reference import FitReport, FourierSeries, GaitSamples
     from exoctl.result import Result
 
 __all__ = [
     "FIGURES",
     "STYLE",
+    "reference_figure",
     "save_all",
+    "save_png",
     "sliding_figure",
     "torque_figure",
     "tracking_error_figure",
@@ -392,13 +396,17 @@ def _envelope(t: Array, y: Array, max_points: int) -> tuple[Array, Array, Array,
         return np.concatenate([a, np.full(pad, np.nan)]).reshape(bins, width)
 
     tb, yb = binned(t), binned(y)
-    return (
-        np.nanmean(tb, axis=1),
-        np.nanmean(yb, axis=1),
-        np.nanmin(yb, axis=1),
-        np.nanmax(yb, axis=1),
-        width,
-    )
+    # A run that stopped early may leave non-finite samples in a bin: that bin is a gap
+    # in the envelope, not a warning.
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)
+        return (
+            np.nanmean(tb, axis=1),
+            np.nanmean(yb, axis=1),
+            np.nanmin(yb, axis=1),
+            np.nanmax(yb, axis=1),
+            width,
+        )
 
 
 def sliding_figure(
@@ -470,6 +478,67 @@ def _png_writer(fig: Figure, dpi: int) -> Callable[[IO[bytes]], None]:
     return write
 
 
+def save_png(fig: Figure, path: str | Path, *, dpi: int = 120) -> Path:
+    """Write one figure as a PNG file, atomically.
+
+    Parameters
+    ----------
+    fig : matplotlib.figure.Figure
+    path : str or Path
+        Destination; its directory must exist.
+    dpi : int
+        Resolution.
+
+    Returns
+    -------
+    Path
+    """
+    path = Path(path)
+    atomic_save(path, _png_writer(fig, dpi))
+    return path
+
+
+def reference_figure(samples: GaitSamples, series: FourierSeries, report: FitReport) -> Figure:
+    """The reference samples beside their periodic fit, over two periods, in degrees.
+
+    Parameters
+    ----------
+    samples : GaitSamples
+        The stride as loaded.
+    series : FourierSeries
+        Its fit (``t = 0`` at the first sample).
+    report : FitReport
+        Shown in the title.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+    """
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure as _Figure
+
+    fig = _Figure(layout="constrained")
+    FigureCanvasAgg(fig)
+    axes = list(fig.subplots(2, 1, sharex=True))
+    # Two lines: the source (often a long path), then the numbers.
+    fig.suptitle(report.summary().replace(": ", ":\n", 1), fontsize="small")
+    t = samples.t - samples.t[0]
+    span = max(float(t[-1]), 2.0 * series.period)
+    grid = np.linspace(0.0, span, 1000)
+    fit = np.degrees(series.position(grid))
+    data = np.degrees(samples.q)
+    labels = ("hip flexion (deg)", "knee angle (deg, flexion < 0)")
+    for j, ax in enumerate(axes):
+        ax.plot(grid, fit[j], "k-", lw=1.0, label=f"fit, {series.harmonics} harmonics")
+        ax.plot(t, data[j], "o", ms=3, color="tab:red", label=f"samples ({len(samples)})")
+        ax.set_ylabel(labels[j])
+        ax.set_title(f"({'ab'[j]}) {JOINTS[j]} joint", loc="left", fontsize="medium")
+        ax.grid(True, alpha=0.3)
+        ax.legend(loc="best", fontsize="small")
+    axes[-1].set_xlabel("time from the first sample (s)")
+    return fig
+
+
 def save_all(
     results: Mapping[str, Result],
     out_dir: str | Path,
@@ -502,9 +571,7 @@ def save_all(
     out.mkdir(parents=True, exist_ok=True)
     written = []
     for name, make in FIGURES.items():
-        path = out / name
         rc: dict[Any, Any] = dict(style or {})
         with mpl.rc_context(rc):
-            atomic_save(path, _png_writer(make(results), dpi))
-        written.append(path)
+            written.append(save_png(make(results), out / name, dpi=dpi))
     return written

@@ -41,13 +41,15 @@ from exoctl import _core, plants
 from exoctl import _validate as v
 from exoctl._codec import from_table, prefixed, to_table
 from exoctl._core import DEFAULT_SUBSTEPS, LegParams
-from exoctl._io import atomic_write
+from exoctl._io import atomic_write, check_toml_nesting, read_toml_text
 from exoctl._validate import config_error
 from exoctl.reference import (
     DEFAULT_HARMONICS,
+    FitReport,
     FourierSeries,
     GaitSamples,
-    fit_cycle,
+    check_options,
+    fit_cycle_report,
     load,
 )
 
@@ -298,12 +300,28 @@ class ReferenceSpec:
     closed : bool
         ``True`` if the last sample is the start of the next cycle (as in the bundled
         stride); it is dropped before the fit. See :func:`exoctl.reference.fit_cycle`.
+    units : {"rad", "deg"} or None
+        Units of the file's angles; ``None``: what the file says (CSV: radians; OpenSim:
+        its ``inDegrees`` line).
+    columns : (str, str, str) or None
+        Names of the time, hip and knee columns (see :func:`exoctl.reference.load`);
+        ``None``: the format's standard names.
+    side : {"r", "l"} or None
+        The leg of an OpenSim ``.mot``/``.sto`` file (``hip_flexion_l``,
+        ``knee_angle_l``); ``None`` is the right leg.
+    checks : bool
+        Refuse a reference that is surely wrong (angles beyond pi rad, a period outside
+        0.3..5 s, an end far from the start; :func:`exoctl.reference.check_plausible`).
     """
 
     path: str | None = field(default=None, metadata={"path": True})
     harmonics: int = DEFAULT_HARMONICS
     window: tuple[float, float] | None = None
     closed: bool = True
+    units: str | None = None
+    columns: tuple[str, str, str] | None = None
+    side: str | None = None
+    checks: bool = True
 
     def __post_init__(self) -> None:
         if self.path is not None:
@@ -323,8 +341,14 @@ class ReferenceSpec:
             if not w[0] < w[1]:
                 raise config_error(f"ReferenceSpec.window must have start < stop, got {w}")
             object.__setattr__(self, "window", w)
-        if not isinstance(self.closed, bool):
-            raise config_error(f"ReferenceSpec.closed must be true or false, got {self.closed!r}")
+        for flag in ("closed", "checks"):
+            value = getattr(self, flag)
+            if not isinstance(value, bool):
+                raise config_error(
+                    f"ReferenceSpec.{flag} must be true or false, got {v.shown(value)}"
+                )
+        _, columns, _ = check_options(self.units, self.columns, self.side, "ReferenceSpec")
+        object.__setattr__(self, "columns", columns)
 
     def samples(self) -> GaitSamples:
         """Load the reference samples (the bundled stride when `path` is ``None``).
@@ -340,7 +364,30 @@ class ReferenceSpec:
         OSError
             If the file cannot be read.
         """
-        return load(self.path, window=self.window)
+        return load(
+            self.path, window=self.window, units=self.units, columns=self.columns, side=self.side
+        )
+
+    def fit(self) -> tuple[FourierSeries, FitReport]:
+        """Load and fit the reference; also say how well the series fits the samples.
+
+        Returns
+        -------
+        series : FourierSeries
+            ``t = 0`` is the first sample (the heel strike for the bundled stride).
+        report : FitReport
+            Harmonics, period, residuals (see :func:`exoctl.reference.fit_cycle_report`).
+
+        Raises
+        ------
+        ConfigError
+            For invalid file contents or (with `checks`) a surely wrong reference.
+        OSError
+            If the file cannot be read.
+        """
+        return fit_cycle_report(
+            self.samples(), self.harmonics, closed=self.closed, checks=self.checks
+        )
 
     def series(self) -> FourierSeries:
         """Load and fit the reference: a periodic series with analytic derivatives.
@@ -350,7 +397,7 @@ class ReferenceSpec:
         FourierSeries
             ``t = 0`` is the first sample (the heel strike for the bundled stride).
         """
-        return fit_cycle(self.samples(), self.harmonics, closed=self.closed)
+        return self.fit()[0]
 
 
 # --------------------------------------------------------------------------- disturbance
@@ -783,6 +830,7 @@ class Scenario:
             For malformed TOML (the message gives `source`, line and column), unknown
             keys or invalid values.
         """
+        check_toml_nesting(text, source)
         try:
             data = tomllib.loads(text)
         except tomllib.TOMLDecodeError as exc:
@@ -815,10 +863,13 @@ class Scenario:
         Raises
         ------
         ConfigError
-            As :meth:`from_toml`.
+            As :meth:`from_toml`; also if the file is not a regular UTF-8 file of at
+            most 1 MiB, or nests arrays/inline tables deeper than 32 levels
+            (:func:`exoctl._io.read_toml_text`).
         OSError
-            If the file cannot be read.
+            If the file does not exist or cannot be opened.
         """
+
         path = Path(path)
-        text = path.read_text(encoding="utf-8")
+        text = read_toml_text(path)  # ConfigError: not a regular UTF-8 file, too large
         return cls.from_toml(text, source=str(path), base_dir=path.parent)
