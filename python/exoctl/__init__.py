@@ -39,6 +39,7 @@ from exoctl.scenario import (
     Scenario,
 )
 from exoctl.simulation import Result, simulate, simulate_batch
+from exoctl.study import Study, run_study
 
 __all__ = [
     "ConfigError",
@@ -56,10 +57,12 @@ __all__ = [
     "ReferenceSpec",
     "Result",
     "Scenario",
+    "Study",
     "__version__",
     "controller_defaults",
     "metrics",
     "reference",
+    "run_study",
     "simulate",
     "simulate_batch",
 ]

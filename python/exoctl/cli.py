@@ -39,6 +39,7 @@ from exoctl._core import ConfigError, DivergenceError
 from exoctl._io import atomic_write
 from exoctl.scenario import CONTROLLERS, PLANTS, Scenario
 from exoctl.simulation import SERIES, Result, simulate
+from exoctl.study import cli as _study
 
 __all__ = ["main", "write_outputs"]
 
@@ -83,6 +84,7 @@ def _parser() -> argparse.ArgumentParser:
     r.add_argument("--out", type=Path, default=None, help="output directory (default out/STEM)")
 
     _bench.add_subparser(sub)
+    _study.add_subparser(sub)
     return parser
 
 
@@ -261,7 +263,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         The exit status (see the module docstring).
     """
     args = _parser().parse_args(argv)
-    command = {"paper": _cmd_paper, "run": _cmd_run, "bench": _bench.command}[args.command]
+    commands = {"paper": _cmd_paper, "run": _cmd_run, "bench": _bench.command}
+    command = {**commands, "study": _study.command}[args.command]
     try:
         return command(args)
     except _FailureError as exc:

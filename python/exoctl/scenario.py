@@ -58,6 +58,7 @@ __all__ = [
     "DisturbanceSpec",
     "ExoLinks",
     "LegParams",
+    "LegScale",
     "LegSpec",
     "LimitsSpec",
     "Params",
@@ -296,6 +297,47 @@ class ExoLinks:
 
 
 @dataclass(frozen=True)
+class LegScale:
+    """Factors applied to a leg's segments (the ``[leg.scale]`` / ``[true_leg.scale]`` table).
+
+    Masses and inertias are multiplied by `mass`; lengths (``l1 l2 lc1 lc2``) by `length`
+    and inertias by ``length**2`` (a geometrically similar segment); inertias also by
+    `inertia`. Applied to the segments before any exoskeleton links are added. Used to
+    model a plant that differs from the controller's nominal leg, e.g. ±20 % mass.
+
+    Attributes
+    ----------
+    mass, length, inertia : float
+        Positive factors; 1.0 leaves the leg unchanged.
+    """
+
+    mass: float = 1.0
+    length: float = 1.0
+    inertia: float = 1.0
+
+    def __post_init__(self) -> None:
+        for name in _field_names(type(self)):
+            value = v.real(f"LegScale.{name}", getattr(self, name), positive=True)
+            object.__setattr__(self, name, value)
+
+    @property
+    def is_identity(self) -> bool:
+        """True when every factor is 1 (the leg is unchanged)."""
+        return self.mass == 1.0 and self.length == 1.0 and self.inertia == 1.0
+
+    def apply(self, leg: dict[str, float]) -> dict[str, float]:
+        """Return scaled segment parameters (keys of :meth:`exoctl.LegParams.to_dict`)."""
+        out = dict(leg)
+        for key in ("m1", "m2"):
+            out[key] = leg[key] * self.mass
+        for key in ("l1", "l2", "lc1", "lc2"):
+            out[key] = leg[key] * self.length
+        for key in ("i1", "i2"):
+            out[key] = leg[key] * self.mass * self.length**2 * self.inertia
+        return out
+
+
+@dataclass(frozen=True)
 class LegSpec:
     """How to build a :class:`exoctl.Leg`: Winter's table or explicit parameters, plus links.
 
@@ -312,6 +354,9 @@ class LegSpec:
         Explicit segment parameters instead of Winter's table.
     exo : ExoLinks or None
         Exoskeleton links added to the segments; ``None`` for the bare leg.
+    scale : LegScale
+        Factors on the segments' masses, lengths and inertias (default: none), applied
+        before the links; see :class:`LegScale`.
 
     Raises
     ------
@@ -323,8 +368,9 @@ class LegSpec:
     height: float | None = None
     params: LegParams | None = None
     exo: ExoLinks | None = None
+    scale: LegScale = field(default_factory=LegScale)
 
-    _KEYS: ClassVar[tuple[str, ...]] = ("body_mass", "height", "params", "exo")
+    _KEYS: ClassVar[tuple[str, ...]] = ("body_mass", "height", "params", "exo", "scale")
 
     def __post_init__(self) -> None:
         if self.params is not None:
@@ -344,6 +390,8 @@ class LegSpec:
             object.__setattr__(self, "height", v.real("LegSpec.height", height, positive=True))
         if self.exo is not None and not isinstance(self.exo, ExoLinks):
             raise config_error(f"LegSpec.exo must be an ExoLinks, got {type(self.exo).__name__}")
+        if not isinstance(self.scale, LegScale):
+            raise config_error(f"LegSpec.scale must be a LegScale, got {type(self.scale).__name__}")
         self.build()  # the core's checks (e.g. lc <= l, link COM within the segment)
 
     def build(self) -> Leg:
@@ -366,6 +414,8 @@ class LegSpec:
             else:
                 assert self.body_mass is not None and self.height is not None
                 leg = _core.Leg.winter(self.body_mass, self.height)
+            if not self.scale.is_identity:
+                leg = _core.Leg(**self.scale.apply(leg.to_dict()))
             if self.exo is not None:
                 leg = leg.with_exo(**self.exo.to_dict())
             return leg
@@ -382,6 +432,8 @@ class LegSpec:
             out["params"] = self.params.to_dict()
         if self.exo is not None:
             out["exo"] = self.exo.to_dict()
+        if not self.scale.is_identity:
+            out["scale"] = dataclasses.asdict(self.scale)
         return out
 
     @classmethod
@@ -391,7 +443,8 @@ class LegSpec:
         Parameters
         ----------
         table : mapping
-            Keys ``body_mass``, ``height``, ``params`` (table), ``exo`` (table).
+            Keys ``body_mass``, ``height``, ``params`` (table), ``exo`` (table), ``scale``
+            (table: ``mass``, ``length``, ``inertia``).
         where : str
             Name of the table, for error messages.
 
@@ -410,6 +463,9 @@ class LegSpec:
         exo = table.get("exo")
         built_params = None if params is None else LegParams.from_dict(params, f"{where}.params")
         built_exo = None if exo is None else ExoLinks.from_dict(exo, f"{where}.exo")
+        scale = _table(table.get("scale", {}), f"{where}.scale")
+        _check_keys(scale, _field_names(LegScale), f"{where}.scale")
+        built_scale = _prefixed(f"[{where}.scale]", lambda: LegScale(**scale))
         return _prefixed(
             f"[{where}]",
             lambda: cls(
@@ -417,6 +473,7 @@ class LegSpec:
                 height=table.get("height"),
                 params=built_params,
                 exo=built_exo,
+                scale=built_scale,
             ),
         )
 

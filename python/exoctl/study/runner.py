@@ -1,0 +1,505 @@
+"""Run a study: plan chunks, skip finished ones, execute on a backend, assemble the table.
+
+Output directory layout::
+
+    OUT/chunks/<sha256>.json   finished chunks (one JSON each, written atomically)
+    OUT/results.parquet        the table, units and descriptions in the schema metadata
+    OUT/results.csv            the same table
+    OUT/study.json             the study's shape (factors, kinds, bounds) for reports
+    OUT/traces/run_NNNNNN.npz  traces of the runs chosen by keep_traces
+
+Every run is keyed by :func:`~exoctl.study.spec.scenario_hash` of its scenario; a chunk
+file is named by the SHA-256 of its runs' keys (and the format, row schema and exoctl
+version) and lists them. A rerun reads the keys of every valid chunk file, so it computes
+only runs no chunk holds: an interrupted study resumes, and a changed study recomputes
+only its new runs. Identical scenarios (e.g. replicates of a study without draws) run
+once. Floats go through JSON as ``repr`` (exact), so the assembled table does not depend
+on which process, backend or chunk computed a run.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import math
+import sys
+from collections.abc import Callable, Iterable, Iterator, Mapping, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from exoctl import __version__
+from exoctl._io import atomic_save, atomic_write
+from exoctl._validate import config_error
+from exoctl.study.engine import METRICS, RUN_COLUMNS, SCHEMA, Column, execute
+from exoctl.study.spec import Study, scenario_hash
+
+__all__ = ["BACKENDS", "CHUNK_FORMAT", "StudyResult", "run_study"]
+
+#: Execution backends.
+BACKENDS = ("local", "ray")
+#: Version of the chunk file layout; a chunk of another format is ignored (recomputed).
+CHUNK_FORMAT = 1
+
+Progress = Callable[[int, int], None]
+
+
+@dataclass(frozen=True)
+class _Task:
+    key: str
+    hashes: tuple[str, ...]
+    docs: tuple[dict[str, Any], ...]
+
+
+def _schema_names() -> list[str]:
+    return [c.name for c in RUN_COLUMNS]
+
+
+def _chunk_key(hashes: Sequence[str]) -> str:
+    h = hashlib.sha256(f"exoctl-study-chunk {CHUNK_FORMAT} {__version__}\n".encode())
+    h.update(",".join(_schema_names()).encode())
+    for x in hashes:
+        h.update(b"\n" + x.encode())
+    return h.hexdigest()
+
+
+def _read_chunk(path: Path) -> dict[str, Any] | None:
+    """A chunk file's content, or None if it is not a valid chunk of this format/version."""
+    try:
+        data = json.loads(path.read_text(encoding="utf-8"))
+    except (OSError, ValueError):
+        return None
+    ok = (
+        isinstance(data, dict)
+        and data.get("format") == CHUNK_FORMAT
+        and data.get("exoctl_version") == __version__
+        and data.get("columns") == _schema_names()
+        and isinstance(data.get("hashes"), list)
+        and isinstance(data.get("rows"), list)
+        and len(data["hashes"]) == len(data["rows"])
+        and path.stem == _chunk_key(data["hashes"])
+    )
+    return data if ok else None
+
+
+def _chunk_files(chunks: Path) -> list[Path]:
+    return sorted(chunks.glob("*.json"))
+
+
+# --------------------------------------------------------------------------- backends
+
+
+def _local(tasks: Iterable[_Task], address: str | None) -> Iterator[tuple[_Task, dict[str, Any]]]:
+    if address is not None:
+        raise config_error("--address is for the ray backend")
+    for task in tasks:
+        yield task, execute(task.docs)
+
+
+def _ray(tasks: Sequence[_Task], address: str | None) -> Iterator[tuple[_Task, dict[str, Any]]]:
+    try:
+        import ray
+    except ImportError:
+        raise config_error('the ray backend needs Ray: pip install "exoctl[ray]"') from None
+    started = not ray.is_initialized()
+    if started:
+        if address is not None:
+            ray.init(address=address, log_to_driver=False)
+        else:
+            ray.init(include_dashboard=False, _node_ip_address="127.0.0.1", log_to_driver=False)
+    # One task per CPU Ray schedules, so the core's batch in it gets one thread.
+    remote = ray.remote(num_cpus=1, runtime_env={"env_vars": {"RAYON_NUM_THREADS": "1"}})(execute)
+    try:
+        inflight: dict[Any, _Task] = {}
+        todo = list(tasks)
+        limit = max(2, 2 * int(ray.cluster_resources().get("CPU", 1)))
+        while todo or inflight:
+            while todo and len(inflight) < limit:
+                task = todo.pop(0)
+                inflight[remote.remote(task.docs)] = task
+            ready, _ = ray.wait(list(inflight), num_returns=1)
+            for ref in ready:
+                yield inflight.pop(ref), ray.get(ref)
+    finally:
+        for ref in list(locals().get("inflight", {})):
+            ray.cancel(ref, force=True)
+        if started:
+            ray.shutdown()
+
+
+_BACKENDS = {"local": _local, "ray": _ray}
+
+
+# --------------------------------------------------------------------------- result
+
+
+class StudyResult:
+    """The table of a finished study and where it is stored.
+
+    Attributes
+    ----------
+    out : Path
+        The output directory.
+    table : pyarrow.Table
+        One row per run (:data:`exoctl.study.engine.SCHEMA`, factor columns after ``run``).
+    info : dict
+        The study's shape (``study.json``).
+    computed, reused : int
+        Runs computed by this call and runs taken from finished chunks.
+    nodes : dict
+        Chunks computed by this call per node id (``local:HOST:PID`` or a Ray node id).
+    """
+
+    def __init__(
+        self,
+        out: Path,
+        table: Any,
+        info: Mapping[str, Any],
+        computed: int = 0,
+        reused: int = 0,
+        nodes: Mapping[str, int] | None = None,
+    ) -> None:
+        self.out = out
+        self.table = table
+        self.info = dict(info)
+        self.computed = computed
+        self.reused = reused
+        self.nodes = dict(nodes or {})
+
+    @classmethod
+    def load(cls, out: str | Path) -> StudyResult:
+        """Read a study's output directory (``results.parquet`` and ``study.json``)."""
+        import pyarrow.parquet as pq
+
+        out = Path(out)
+        table = pq.read_table(out / "results.parquet")
+        info = json.loads((out / "study.json").read_text(encoding="utf-8"))
+        return cls(out, table, info)
+
+    def __len__(self) -> int:
+        return int(self.table.num_rows)
+
+    def to_pandas(self) -> Any:
+        """The table as a pandas DataFrame."""
+        return self.table.to_pandas()
+
+    def to_polars(self) -> Any:
+        """The table as a polars DataFrame (needs polars)."""
+        import polars as pl
+
+        return pl.from_arrow(self.table)
+
+    def summary(
+        self, by: str | Sequence[str] | None = None, metrics: Sequence[str] = ("knee_rmse",)
+    ) -> Any:
+        """Grouped summary: median, IQR and worst (largest) of each metric, failure rate.
+
+        Quantiles are over the ``ok`` runs; ``failure_rate`` is the fraction of runs of
+        the group whose outcome is not ``ok``.
+
+        Parameters
+        ----------
+        by : str or sequence of str, optional
+            Group columns; default ``controller`` if it is a factor, else no grouping.
+        metrics : sequence of str
+            Metric columns.
+
+        Returns
+        -------
+        pandas.DataFrame
+            One row per group; columns ``runs``, ``failure_rate`` and
+            ``METRIC_median``, ``METRIC_iqr``, ``METRIC_worst`` per metric.
+        """
+        import pandas as pd
+
+        df = self.to_pandas()
+        unknown = [m for m in metrics if m not in METRICS]
+        if unknown:
+            raise config_error(f"unknown metric {unknown[0]!r} (metrics: {', '.join(METRICS)})")
+        if by is None:
+            by = ["controller"] if "controller" in df.columns else []
+        by = [by] if isinstance(by, str) else list(by)
+        missing = [b for b in by if b not in df.columns]
+        if missing:
+            raise config_error(f"no column {missing[0]!r} to group by")
+        groups = df.groupby(by, sort=True) if by else [((), df)]
+        out = []
+        for key, g in groups:
+            key = key if isinstance(key, tuple) else (key,)
+            ok = g[g["outcome"] == "ok"]
+            row: dict[str, Any] = dict(zip(by, key, strict=True))
+            row["runs"] = len(g)
+            row["failure_rate"] = float((g["outcome"] != "ok").mean())
+            for m in metrics:
+                x = ok[m].to_numpy(dtype=float)
+                q25, q50, q75 = np.quantile(x, [0.25, 0.5, 0.75]) if len(x) else (math.nan,) * 3
+                row[f"{m}_median"] = q50
+                row[f"{m}_iqr"] = q75 - q25
+                row[f"{m}_worst"] = float(np.max(x)) if len(x) else math.nan
+            out.append(row)
+        return pd.DataFrame(out)
+
+
+# --------------------------------------------------------------------------- run
+
+
+def _info(study: Study) -> dict[str, Any]:
+    return {
+        "name": study.name,
+        "kind": study.kind,
+        "seed": study.seed,
+        "samples": study.samples,
+        "runs": study.n_runs,
+        "factors": [
+            {
+                "fields": list(f.fields),
+                "kind": f.kind,
+                "levels": len(f.levels),
+                "args": list(f.args),
+            }
+            for f in study.factors
+        ],
+        "exoctl_version": __version__,
+    }
+
+
+def _bar(total: int, initial: int, quiet: bool) -> Any:
+    if quiet or not sys.stderr.isatty():
+        return None
+    try:
+        from tqdm import tqdm
+    except ImportError:
+        return None
+    return tqdm(total=total, initial=initial, unit="run", file=sys.stderr, dynamic_ncols=True)
+
+
+def run_study(
+    study: Study | str | Path,
+    out: str | Path | None = None,
+    *,
+    backend: str = "local",
+    address: str | None = None,
+    quiet: bool = False,
+    progress: Progress | None = None,
+    samples: int | None = None,
+) -> StudyResult:
+    """Run a study (or finish it), write its table and return it.
+
+    Parameters
+    ----------
+    study : Study, or a study file
+    out : str or Path, optional
+        Output directory; default beside the study file, named after the study.
+    backend : {"local", "ray"}
+        ``"local"``: chunks one after another in this process, each on every core
+        (:func:`exoctl.simulate_batch`). ``"ray"``: chunks as Ray tasks (one CPU each).
+    address : str, optional
+        Ray only: join this cluster (e.g. ``"127.0.0.1:6379"``); without it a local Ray is
+        started (bound to 127.0.0.1, no dashboard) and shut down at the end.
+    quiet : bool
+        No progress bar (it shows only when stderr is a terminal anyway).
+    progress : callable, optional
+        Called as ``progress(done, total)`` (runs) at the start and after each chunk.
+    samples : int, optional
+        With a study file: overrides its ``[study] samples``.
+
+    Returns
+    -------
+    StudyResult
+
+    Raises
+    ------
+    ConfigError
+        For an invalid study or backend.
+    KeyboardInterrupt
+        On Ctrl-C; every chunk finished so far is on disk and a rerun resumes.
+    """
+    if not isinstance(study, Study):
+        study = Study.load(study, samples=samples)
+    elif samples is not None:
+        raise config_error("samples= applies to a study file; Study.load takes it")
+    if backend not in _BACKENDS:
+        raise config_error(f"unknown backend {backend!r} (backends: {', '.join(BACKENDS)})")
+    try:
+        import pyarrow  # noqa: F401
+    except ImportError:
+        raise config_error('studies need pyarrow: pip install "exoctl[study]"') from None
+    out = Path(out) if out is not None else study.default_out()
+    chunks = out / "chunks"
+    chunks.mkdir(parents=True, exist_ok=True)
+
+    # Plan: every run's factor values and key; the docs are rebuilt only for runs to do.
+    n = study.n_runs
+    values = [study.run_values(j) for j in range(n)]
+    hashes = [scenario_hash(study.run_doc(v)) for v in values]
+    positions: dict[str, list[int]] = {}
+    for j, h in enumerate(hashes):
+        positions.setdefault(h, []).append(j)
+    done: set[str] = set()
+    for path in _chunk_files(chunks):
+        data = _read_chunk(path)
+        if data is not None:
+            done.update(h for h in data["hashes"] if h in positions)
+    todo = [h for h in positions if h not in done]
+    first = {h: js[0] for h, js in positions.items()}
+    tasks = []
+    for i in range(0, len(todo), study.chunk_size):
+        group = tuple(todo[i : i + study.chunk_size])
+        docs = tuple(study.run_doc(values[first[h]]) for h in group)
+        tasks.append(_Task(_chunk_key(group), group, docs))
+
+    reused = sum(len(positions[h]) for h in done)
+    total_done = reused
+    bar = _bar(n, reused, quiet)
+    if progress is not None:
+        progress(total_done, n)
+    nodes: dict[str, int] = {}
+    try:
+        for task, result in _BACKENDS[backend](tasks, address):
+            _write_chunk(chunks / f"{task.key}.json", task, result)
+            nodes[result["node"]] = nodes.get(result["node"], 0) + 1
+            k = sum(len(positions[h]) for h in task.hashes)
+            total_done += k
+            if bar is not None:
+                bar.update(k)
+            if progress is not None:
+                progress(total_done, n)
+    finally:
+        if bar is not None:
+            bar.close()
+
+    info = _info(study)
+    table = _assemble(study, values, hashes, positions, chunks)
+    table = table.replace_schema_metadata({"exoctl.study": json.dumps(info)})
+    _write_table(out, table)
+    atomic_write(out / "study.json", json.dumps(info, indent=2) + "\n")
+    if study.keep_traces:
+        _keep_traces(study, table, values, out)
+    return StudyResult(out, table, info, computed=n - reused, reused=reused, nodes=nodes)
+
+
+def _write_chunk(path: Path, task: _Task, result: Mapping[str, Any]) -> None:
+    names = _schema_names()
+    data = {
+        "format": CHUNK_FORMAT,
+        "exoctl_version": __version__,
+        "columns": names,
+        "node": result["node"],
+        "wall_time": result["wall_time"],
+        "hashes": list(task.hashes),
+        "rows": [[row[c] for c in names] for row in result["rows"]],
+    }
+    # json writes floats as repr (exact) and NaN as NaN, which it reads back.
+    atomic_write(path, json.dumps(data, separators=(",", ":")))
+
+
+def _factor_column(name: str, data: list[Any]) -> tuple[Any, Column]:
+    import pyarrow as pa
+
+    if all(isinstance(x, str) for x in data):
+        return pa.array(data, pa.string()), Column(name, "", f"factor: field {name}", "string")
+    if all(isinstance(x, int) and not isinstance(x, bool) for x in data):
+        return pa.array(data, pa.int64()), Column(name, "", f"factor: field {name}", "int64")
+    return (
+        pa.array([float(x) for x in data], pa.float64()),
+        Column(name, "", f"factor: field {name}", "float64"),
+    )
+
+
+def _assemble(
+    study: Study,
+    values: Sequence[Mapping[str, Any]],
+    hashes: Sequence[str],
+    positions: Mapping[str, list[int]],
+    chunks: Path,
+) -> Any:
+    import pyarrow as pa
+
+    n = len(values)
+    names = _schema_names()
+    cols: dict[str, Any] = {}
+    for c in RUN_COLUMNS:
+        if c.dtype == "float64":
+            cols[c.name] = np.full(n, np.nan)
+        elif c.dtype == "int64":
+            cols[c.name] = np.full(n, -1, dtype=np.int64)
+        else:
+            cols[c.name] = np.full(n, "", dtype=object)
+    wall = np.full(n, np.nan)
+    filled = np.zeros(n, dtype=bool)
+    for path in _chunk_files(chunks):
+        data = _read_chunk(path)
+        if data is None:
+            continue
+        per_run = data["wall_time"] / max(len(data["rows"]), 1)
+        for h, row in zip(data["hashes"], data["rows"], strict=True):
+            for j in positions.get(h, ()):
+                if filled[j]:
+                    continue
+                filled[j] = True
+                wall[j] = per_run
+                for name, x in zip(names, row, strict=True):
+                    cols[name][j] = x
+    if not filled.all():
+        missing = int(np.flatnonzero(~filled)[0])
+        raise RuntimeError(f"run {missing} has no row in {chunks} (removed during the study?)")
+
+    arrays, columns = [], []
+
+    def add(array: Any, column: Column) -> None:
+        arrays.append(array)
+        columns.append(column)
+
+    schema = {c.name: c for c in SCHEMA}
+    add(pa.array(np.arange(n, dtype=np.int64)), schema["run"])
+    for name in study.columns[:-1]:
+        add(*_factor_column(name, [v[name] for v in values]))
+    add(pa.array([v["replicate"] for v in values], pa.int64()), schema["replicate"])
+    add(pa.array([study.sample_index(j) for j in range(n)], pa.int64()), schema["sample"])
+    add(pa.array(np.full(n, study.seed, dtype=np.int64)), schema["seed"])
+    types = {"float64": pa.float64(), "int64": pa.int64(), "string": pa.string()}
+    for c in RUN_COLUMNS:
+        data = cols[c.name]
+        add(pa.array(data.tolist() if c.dtype == "string" else data, types[c.dtype]), c)
+    add(pa.array(list(hashes), pa.string()), schema["scenario_hash"])
+    add(pa.array([__version__] * n, pa.string()), schema["exoctl_version"])
+    add(pa.array(wall), schema["wall_time"])
+    fields = [
+        pa.field(c.name, a.type, metadata={"unit": c.unit, "description": c.description})
+        for a, c in zip(arrays, columns, strict=True)
+    ]
+    return pa.Table.from_arrays(arrays, schema=pa.schema(fields))
+
+
+def _write_table(out: Path, table: Any) -> None:
+    import pyarrow.csv as pacsv
+    import pyarrow.parquet as pq
+
+    atomic_save(out / "results.parquet", lambda f: pq.write_table(table, f))
+    atomic_save(out / "results.csv", lambda f: pacsv.write_csv(table, f))
+
+
+def _keep_traces(study: Study, table: Any, values: Sequence[Mapping[str, Any]], out: Path) -> None:
+    """Rerun the chosen runs with traces (bit-identical to the study's runs) and save them."""
+    from exoctl.scenario import Scenario
+    from exoctl.simulation import SERIES, simulate
+
+    outcome = table.column("outcome").to_pylist()
+    ok = [j for j, o in enumerate(outcome) if o == "ok"]
+    if study.keep_traces_by != "first":
+        order, metric = study.keep_traces_by.split(":", 1)
+        x = np.asarray(table.column(metric).to_numpy(zero_copy_only=False))
+        ok.sort(key=lambda j: (x[j] if order == "best" else -x[j], j))
+    traces = out / "traces"
+    traces.mkdir(exist_ok=True)
+    for j in ok[: study.keep_traces]:
+        sc = Scenario.from_dict(study.run_doc(values[j]), source="scenario")
+        res = simulate(sc)
+        arrays = {"t": res.t, **{k: getattr(res, k) for k in SERIES}}
+
+        def save(f: Any, arrays: dict[str, Any] = arrays, sc: Scenario = sc) -> None:
+            np.savez(f, scenario=np.array(sc.to_toml()), **arrays)
+
+        atomic_save(traces / f"run_{j:06d}.npz", save)

@@ -1,0 +1,839 @@
+"""The study file: a base scenario, factors, and the design of runs they expand to.
+
+A study file (TOML) holds ``base`` (``"paper"``, a scenario file relative to the study
+file, or an inline ``[base]`` table), a ``[study]`` table (``name``, ``seed``,
+``samples``, ``chunk_size``, ``keep_traces``, ``keep_traces_by``) and ``[[factors]]``.
+Each factor sets one field path (``field = "params.q_c"``) or several that vary together
+(``fields = [...]``) by one kind:
+
+- structured, crossed with each other in file order (the first factor varies slowest):
+  ``grid`` (a list, or ``{linspace = [lo, hi, n]}`` / ``{logspace = [lo, hi, n]}``, the
+  latter with values, not exponents, as end points), ``choice`` (a list), ``zip`` (rows of
+  one value per field of ``fields``), ``replicates = R`` (R independent draws of the
+  random factors, each from its own seed);
+- drawn, ``samples`` points crossed with every structured cell (common random numbers:
+  each cell sees the same draws): ``uniform = [lo, hi]``, ``normal = [mean, sd]``,
+  ``lognormal = [mu, sigma]`` (of the logarithm), each optionally with
+  ``truncate = [lo, hi]``; ``lhs = [lo, hi]`` (one Latin hypercube over every lhs factor)
+  and ``sobol = [lo, hi]`` (Saltelli's design over every sobol factor for first- and
+  total-order Sobol indices: ``samples`` base points, a power of 2, give
+  ``samples * (D + 2)`` points for D sobol factors).
+
+A field whose base value is an integer (``params.memory``) gets drawn values rounded to
+the nearest integer. Draws come from ``numpy.random.SeedSequence(seed, spawn_key=...)``
+keyed by the replicate and the factor's field names (or the design kind), so they do not
+depend on the backend, the chunking or the other factors.
+"""
+
+from __future__ import annotations
+
+import copy
+import difflib
+import hashlib
+import math
+import re
+import tomllib
+import zlib
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+from functools import cache
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import tomli_w
+
+from exoctl._validate import config_error
+from exoctl.scenario import CONTROLLERS, ExoLinks, Scenario
+
+__all__ = [
+    "DRAWN_KINDS",
+    "MAX_RUNS",
+    "STRUCTURED_KINDS",
+    "Factor",
+    "Study",
+    "scenario_hash",
+]
+
+#: Largest study accepted, in runs; a larger design is refused before anything runs.
+MAX_RUNS = 10_000_000
+#: Kinds crossed with each other (full factorial).
+STRUCTURED_KINDS = ("grid", "choice", "zip", "replicates")
+#: Kinds drawn ``samples`` times per replicate.
+DRAWN_KINDS = ("uniform", "normal", "lognormal", "lhs", "sobol")
+_KINDS = STRUCTURED_KINDS + DRAWN_KINDS
+_FACTOR_KEYS = ("field", "fields", "truncate", *_KINDS)
+_STUDY_KEYS = ("name", "seed", "samples", "chunk_size", "keep_traces", "keep_traces_by")
+_PATH_PART = re.compile(r"^([A-Za-z_][A-Za-z0-9_]*)(?:\[(\d+)\])?$")
+
+Value = float | int | str | bool | list[Any]
+
+
+# --------------------------------------------------------------------------- hashing
+
+
+@cache
+def _defaults(controller: str) -> dict[str, Any]:
+    from exoctl import _core
+
+    return dict(_core.controller_defaults(controller))
+
+
+def _sorted(data: Any) -> Any:
+    if isinstance(data, Mapping):
+        return {k: _sorted(data[k]) for k in sorted(data)}
+    return data
+
+
+def scenario_hash(doc: Mapping[str, Any]) -> str:
+    """SHA-256 of a scenario document's canonical TOML, controller parameters resolved.
+
+    The canonical form has every table's keys sorted and ``params`` holding every
+    parameter of the controller (its defaults with the overrides applied), so the hash
+    changes when a default changes and not when a default is restated.
+
+    Parameters
+    ----------
+    doc : mapping
+        A :meth:`exoctl.Scenario.to_dict` document.
+
+    Returns
+    -------
+    str
+        64 hex digits.
+    """
+    resolved = dict(doc)
+    for leg in ("leg", "true_leg"):
+        if isinstance(resolved.get(leg), Mapping) and "scale" in resolved[leg]:
+            # As LegSpec.to_dict writes it: every factor, or no table for the identity.
+            table = dict(resolved[leg])
+            scale = {"mass": 1.0, "length": 1.0, "inertia": 1.0, **table.pop("scale")}
+            if any(x != 1.0 for x in scale.values()):
+                table["scale"] = scale
+            resolved[leg] = table
+    controller = str(doc.get("controller", "afoftsmc"))
+    if controller in CONTROLLERS:
+        resolved["params"] = {**_defaults(controller), **dict(doc.get("params", {}))}
+    text = tomli_w.dumps(_sorted(resolved))
+    return hashlib.sha256(text.encode()).hexdigest()
+
+
+# --------------------------------------------------------------------------- field paths
+
+
+def _parse_path(path: str) -> list[tuple[str, int | None]]:
+    parts = []
+    for part in path.split("."):
+        m = _PATH_PART.match(part)
+        if m is None:
+            raise ValueError(f"malformed field path {path!r}")
+        parts.append((m.group(1), None if m.group(2) is None else int(m.group(2))))
+    return parts
+
+
+def _template(base: Mapping[str, Any]) -> dict[str, Any]:
+    """Every settable field: the base document plus the optional tables with defaults."""
+    t = copy.deepcopy(dict(base))
+    t.setdefault("true_leg", copy.deepcopy(t["leg"]))
+    for leg in ("leg", "true_leg"):
+        t[leg].setdefault("scale", {"mass": 1.0, "length": 1.0, "inertia": 1.0})
+        t[leg].setdefault("exo", ExoLinks().to_dict())
+    params: dict[str, Any] = {}
+    for c in CONTROLLERS:
+        params.update(_defaults(c))
+    params.update(t.get("params", {}))
+    t["params"] = params
+    t["reference"].setdefault("path", "")
+    t["reference"].setdefault("window", [0.0, 1.0])
+    limits = t.setdefault("limits", {})
+    for key in ("max_torque", "max_rate", "joint_min", "joint_max"):
+        limits.setdefault(key, [0.0, 0.0])
+    return t
+
+
+def _all_paths(data: Any, prefix: str = "") -> list[str]:
+    out = []
+    if isinstance(data, Mapping):
+        for k, val in data.items():
+            p = f"{prefix}.{k}" if prefix else k
+            out.append(p)
+            out.extend(_all_paths(val, p))
+    elif isinstance(data, list):
+        out.extend(f"{prefix}[{i}]" for i in range(len(data)))
+    return out
+
+
+def _lookup(template: Mapping[str, Any], path: str) -> Any:
+    """The template's value at `path`; ValueError with close matches if there is none."""
+    node: Any = template
+    try:
+        for key, index in _parse_path(path):
+            if not isinstance(node, Mapping) or key not in node:
+                raise KeyError(key)
+            node = node[key]
+            if index is not None:
+                if not isinstance(node, list) or index >= len(node):
+                    raise KeyError(index)
+                node = node[index]
+    except KeyError:
+        known = [p for p in _all_paths(template) if not isinstance(_lookup_raw(template, p), dict)]
+        close = difflib.get_close_matches(path, known, n=3, cutoff=0.6)
+        hint = f"; did you mean {', '.join(repr(c) for c in close)}?" if close else ""
+        raise ValueError(f"unknown field path {path!r}{hint}") from None
+    if isinstance(node, Mapping):
+        raise ValueError(f"field path {path!r} is a table; name one of its fields")
+    return node
+
+
+def _lookup_raw(template: Mapping[str, Any], path: str) -> Any:
+    node: Any = template
+    for key, index in _parse_path(path):
+        node = node[key]
+        if index is not None:
+            node = node[index]
+    return node
+
+
+def apply_path(doc: dict[str, Any], path: str, value: Any) -> None:
+    """Set `path` in a scenario document in place, creating optional tables as needed.
+
+    ``true_leg`` missing: it starts as a copy of ``leg`` (apply ``leg.*`` paths first).
+    A ``params`` vector indexed but not overridden starts from the controller's default.
+
+    Raises
+    ------
+    ValueError
+        If an indexed list does not exist in the document.
+    """
+    parts = _parse_path(path)
+    node: Any = doc
+    for depth, (key, index) in enumerate(parts):
+        last = depth == len(parts) - 1
+        if key not in node:
+            if key == "true_leg":
+                node[key] = copy.deepcopy(doc["leg"])
+            elif not last or index is not None:
+                if depth == 1 and parts[0][0] == "params" and index is not None:
+                    node[key] = list(_defaults(str(doc["controller"]))[key])
+                else:
+                    node[key] = {}
+        if index is None:
+            if last:
+                node[key] = value
+            else:
+                node = node[key]
+            continue
+        seq = node[key]
+        if not isinstance(seq, list) or index >= len(seq):
+            raise ValueError(f"{path!r}: the base scenario has no list element {index} here")
+        if last:
+            seq[index] = value
+        else:
+            node = seq[index]
+
+
+def _coerce(value: Any, like: Any, path: str) -> Value:
+    """`value` in the type of the template's `like` (float, int, str, bool) or as is."""
+    if isinstance(like, bool):
+        if not isinstance(value, bool):
+            raise ValueError(f"{path!r} takes true or false, got {value!r}")
+        return value
+    if isinstance(like, str):
+        if not isinstance(value, str):
+            raise ValueError(f"{path!r} takes a string, got {value!r}")
+        return value
+    if isinstance(like, int | float) and isinstance(value, str):
+        raise ValueError(f"{path!r} takes a number, got {value!r}")
+    if isinstance(value, bool):
+        raise ValueError(f"{path!r} takes a number, got {value!r}")
+    if isinstance(like, int) and isinstance(value, int | float):
+        if isinstance(value, float) and (not math.isfinite(value) or value != round(value)):
+            raise ValueError(f"{path!r} takes an integer, got {value!r}")
+        return int(value)
+    if isinstance(like, float | list) and isinstance(value, int | float):
+        return float(value)
+    return value  # type: ignore[no-any-return]
+
+
+# --------------------------------------------------------------------------- factors
+
+
+@dataclass(frozen=True)
+class Factor:
+    """One ``[[factors]]`` entry, checked.
+
+    Attributes
+    ----------
+    index : int
+        1-based position in the file, for messages.
+    fields : tuple of str
+        Field paths set by this factor (empty for ``replicates``).
+    kind : str
+        One of :data:`STRUCTURED_KINDS` or :data:`DRAWN_KINDS`.
+    levels : tuple
+        Structured kinds: the levels, each a tuple of one value per field
+        (``replicates``: the replicate numbers). Drawn kinds: empty.
+    args : tuple of float
+        Drawn kinds: the distribution's parameters or the bounds.
+    truncate : tuple of 2 floats or None
+        Bounds of a truncated ``normal`` / ``lognormal``.
+    integer : tuple of bool
+        Per field: whether drawn values are rounded to integers.
+    """
+
+    index: int
+    fields: tuple[str, ...]
+    kind: str
+    levels: tuple[tuple[Value, ...], ...] = ()
+    args: tuple[float, ...] = ()
+    truncate: tuple[float, float] | None = None
+    integer: tuple[bool, ...] = ()
+
+    @property
+    def label(self) -> str:
+        """``factor N (field 'x')`` for messages."""
+        names = ", ".join(repr(f) for f in self.fields) or "replicates"
+        return f"factor {self.index} (field {names})"
+
+    @property
+    def structured(self) -> bool:
+        """True for the crossed kinds."""
+        return self.kind in STRUCTURED_KINDS
+
+
+def _numbers(value: Any, n: int | None, what: str) -> tuple[float, ...]:
+    if not isinstance(value, list) or (n is not None and len(value) != n):
+        raise ValueError(f"{what} must be a list of {n} numbers, got {value!r}")
+    out = []
+    for x in value:
+        if isinstance(x, bool) or not isinstance(x, int | float) or not math.isfinite(x):
+            raise ValueError(f"{what} must hold finite numbers, got {x!r}")
+        out.append(float(x))
+    return tuple(out)
+
+
+def _grid_levels(spec: Any) -> list[Any]:
+    if isinstance(spec, list):
+        return list(spec)
+    if isinstance(spec, Mapping) and len(spec) == 1:
+        ((kind, args),) = spec.items()
+        if kind in ("linspace", "logspace"):
+            lo, hi, n = _numbers(args, 3, f"grid.{kind}")
+            if n < 1 or n != int(n):
+                raise ValueError(f"grid.{kind}: the count must be a positive integer, got {n}")
+            if kind == "linspace":
+                return [float(x) for x in np.linspace(lo, hi, int(n))]
+            if lo <= 0 or hi <= 0:
+                raise ValueError(
+                    f"grid.logspace takes positive end values (not exponents), got {lo}, {hi}"
+                )
+            return [float(x) for x in np.geomspace(lo, hi, int(n))]
+    raise ValueError(f"grid must be a list or {{linspace|logspace = [lo, hi, n]}}, got {spec!r}")
+
+
+def _factor(entry: Any, index: int, template: Mapping[str, Any], base_dir: Path | None) -> Factor:
+    if not isinstance(entry, Mapping):
+        raise ValueError("must be a table")
+    unknown = [k for k in entry if k not in _FACTOR_KEYS]
+    if unknown:
+        close = difflib.get_close_matches(unknown[0], _FACTOR_KEYS, n=1)
+        hint = f" (did you mean {close[0]!r}?)" if close else ""
+        raise ValueError(f"unknown key {unknown[0]!r}{hint}; allowed: {', '.join(_FACTOR_KEYS)}")
+    kinds = [k for k in _KINDS if k in entry]
+    if len(kinds) != 1:
+        raise ValueError(f"give exactly one of {', '.join(_KINDS)}; got {kinds or 'none'}")
+    (kind,) = kinds
+    spec = entry[kind]
+    if kind == "replicates":
+        if "field" in entry or "fields" in entry:
+            raise ValueError("replicates takes no field")
+        if isinstance(spec, bool) or not isinstance(spec, int) or spec < 1:
+            raise ValueError(f"replicates must be a positive integer, got {spec!r}")
+        return Factor(index, (), kind, tuple((r,) for r in range(spec)))
+    if ("field" in entry) == ("fields" in entry):
+        raise ValueError("give either field = PATH or fields = [PATH, ...]")
+    fields = [entry["field"]] if "field" in entry else entry["fields"]
+    if not isinstance(fields, list) or not fields or not all(isinstance(f, str) for f in fields):
+        raise ValueError(f"fields must be a non-empty list of paths, got {fields!r}")
+    if len(set(fields)) != len(fields):
+        raise ValueError(f"fields repeat a path: {fields!r}")
+    likes = [_lookup(template, f) for f in fields]
+    if "truncate" in entry and kind not in ("normal", "lognormal"):
+        raise ValueError("truncate applies to normal and lognormal only")
+    if kind in STRUCTURED_KINDS:
+        if kind == "zip":
+            if "field" in entry:
+                raise ValueError("zip needs fields = [PATH, ...] (one value per field per row)")
+            rows = spec
+            if not isinstance(rows, list) or not rows:
+                raise ValueError(f"zip must be a non-empty list of rows, got {rows!r}")
+            for row in rows:
+                if not isinstance(row, list) or len(row) != len(fields):
+                    raise ValueError(f"each zip row needs {len(fields)} values, got {row!r}")
+        else:
+            values = _grid_levels(spec) if kind == "grid" else spec
+            if not isinstance(values, list) or not values:
+                raise ValueError(f"{kind} must be a non-empty list, got {values!r}")
+            rows = [[x] * len(fields) for x in values]
+        levels = tuple(
+            tuple(
+                _resolve_value(_coerce(x, like, f), f, base_dir)
+                for x, like, f in zip(row, likes, fields, strict=True)
+            )
+            for row in rows
+        )
+        return Factor(index, tuple(fields), kind, levels)
+    for like, f in zip(likes, fields, strict=True):
+        if isinstance(like, str | bool):
+            raise ValueError(f"{kind} draws numbers, but {f!r} is not numeric")
+    args = _numbers(spec, 2, kind)
+    if kind in ("uniform", "lhs", "sobol") and not args[0] < args[1]:
+        raise ValueError(f"{kind} = [lo, hi] needs lo < hi, got {list(args)}")
+    if kind in ("normal", "lognormal") and not args[1] > 0:
+        raise ValueError(f"{kind} = [mean, sd] needs sd > 0, got {list(args)}")
+    truncate = None
+    if "truncate" in entry:
+        lo, hi = _numbers(entry["truncate"], 2, "truncate")
+        if not lo < hi or (kind == "lognormal" and lo < 0):
+            raise ValueError(
+                f"truncate = [lo, hi] needs lo < hi (lo >= 0 for lognormal), got {[lo, hi]}"
+            )
+        truncate = (lo, hi)
+    integer = tuple(isinstance(like, int) and not isinstance(like, bool) for like in likes)
+    return Factor(index, tuple(fields), kind, (), args, truncate, integer)
+
+
+def _resolve_value(value: Value, path: str, base_dir: Path | None) -> Value:
+    # A reference file named in the study is relative to the study file, as in a scenario.
+    if path == "reference.path" and isinstance(value, str) and base_dir is not None:
+        if value and not Path(value).is_absolute():
+            return str((base_dir / value).resolve())
+    return value
+
+
+# --------------------------------------------------------------------------- draws
+
+
+def _stream(seed: int, replicate: int, name: str) -> np.random.Generator:
+    key = (replicate, zlib.crc32(name.encode()))
+    return np.random.default_rng(np.random.SeedSequence(seed, spawn_key=key))
+
+
+def _truncnorm(u: np.ndarray, mean: float, sd: float, lo: float, hi: float) -> np.ndarray:
+    from scipy.stats import truncnorm
+
+    out: np.ndarray = truncnorm.ppf(u, (lo - mean) / sd, (hi - mean) / sd, loc=mean, scale=sd)
+    return out
+
+
+def _qmc(kind: str, d: int, rng: np.random.Generator) -> Any:
+    from scipy.stats import qmc
+
+    cls = qmc.LatinHypercube if kind == "lhs" else qmc.Sobol
+    try:
+        return cls(d, rng=rng)
+    except TypeError:  # scipy < 1.15 names the generator `seed`
+        return cls(d, seed=rng)
+
+
+def _saltelli(unit: np.ndarray, d: int) -> np.ndarray:
+    """Saltelli's radial layout, as SALib's ``sobol.sample(calc_second_order=False)``.
+
+    `unit` holds N points of a 2d-dimensional sequence; A is its first d columns, B the
+    last d. For each base point: A, then A with column j from B for each j, then B.
+    """
+    a, b = unit[:, :d], unit[:, d:]
+    n = unit.shape[0]
+    out = np.empty((n, d + 2, d))
+    out[:, 0] = a
+    for j in range(d):
+        out[:, 1 + j] = a
+        out[:, 1 + j, j] = b[:, j]
+    out[:, d + 1] = b
+    return out.reshape(n * (d + 2), d)
+
+
+# --------------------------------------------------------------------------- study
+
+
+class Study:
+    """A study: a base scenario and factors that expand to a design of runs.
+
+    Build with :meth:`load` (a study file) or :meth:`from_dict`; run with :meth:`run`.
+
+    Attributes
+    ----------
+    name : str
+    seed : int
+    samples : int or None
+        Draws of the drawn factors (``None`` when there are none).
+    factors : tuple of Factor
+    base : Scenario
+    source : str
+        The study file's name, for messages.
+    chunk_size : int
+        Runs per chunk (the unit of storage, resume and parallel work).
+    keep_traces : int
+        Runs whose full traces are saved beside the table.
+    keep_traces_by : str
+        ``"first"``, ``"best:METRIC"`` or ``"worst:METRIC"`` (smallest or largest value of
+        a metric column among the ``ok`` runs).
+    path : Path or None
+        The study file, if loaded from one.
+    """
+
+    def __init__(
+        self,
+        data: Mapping[str, Any],
+        *,
+        source: str = "<study>",
+        base_dir: Path | None = None,
+        samples: int | None = None,
+        path: Path | None = None,
+    ) -> None:
+        self.source = source
+        self.path = path
+        try:
+            self._build(data, base_dir, samples)
+        except ValueError as exc:
+            from exoctl._core import ConfigError
+
+            if isinstance(exc, ConfigError) and str(exc).startswith(source):
+                raise
+            raise config_error(f"{source}: {exc}") from None
+
+    # ----------------------------------------------------------------- parsing
+
+    def _build(self, data: Mapping[str, Any], base_dir: Path | None, samples: int | None) -> None:
+        unknown = [k for k in data if k not in ("base", "study", "factors")]
+        if unknown:
+            raise ValueError(
+                f"unknown top-level key {unknown[0]!r} (allowed: base, study, factors)"
+            )
+        self.base = self._base(data.get("base", "paper"), base_dir)
+        study = data.get("study", {})
+        if not isinstance(study, Mapping):
+            raise ValueError("[study] must be a table")
+        bad = [k for k in study if k not in _STUDY_KEYS]
+        if bad:
+            raise ValueError(f"[study] unknown key {bad[0]!r} (allowed: {', '.join(_STUDY_KEYS)})")
+        self.name = study.get("name", Path(self.source).stem if self.path else "study")
+        if not isinstance(self.name, str) or not re.fullmatch(r"[A-Za-z0-9_.-]+", self.name):
+            raise ValueError(f"[study] name must be letters, digits, '_', '.', '-': {self.name!r}")
+        self.seed = _int(study.get("seed", 0), "[study] seed", 0)
+        self.chunk_size = _int(study.get("chunk_size", 256), "[study] chunk_size", 1)
+        self.keep_traces = _int(study.get("keep_traces", 0), "[study] keep_traces", 0)
+        self.keep_traces_by = study.get("keep_traces_by", "first")
+        self._check_keep_by()
+        self._doc = self.base.to_dict()
+        template = _template(self._doc)
+        entries = data.get("factors", [])
+        if not isinstance(entries, list):
+            raise ValueError("factors must be an array of tables ([[factors]])")
+        factors = []
+        seen: dict[str, int] = {}
+        for i, entry in enumerate(entries, start=1):
+            try:
+                f = _factor(entry, i, template, base_dir)
+            except ValueError as exc:
+                raise ValueError(f"factor {i}{_fields_of(entry)}: {exc}") from None
+            for field in f.fields:
+                if field in seen:
+                    raise ValueError(f"{f.label}: {field!r} is already set by factor {seen[field]}")
+                seen[field] = i
+            factors.append(f)
+        if sum(f.kind == "replicates" for f in factors) > 1:
+            raise ValueError("give replicates at most once")
+        designs = {f.kind for f in factors} & {"lhs", "sobol"}
+        if len(designs) > 1:
+            raise ValueError("a study holds lhs or sobol factors, not both")
+        self.factors = tuple(factors)
+        self._check_levels(factors)
+        drawn = [f for f in factors if not f.structured]
+        given = study.get("samples") if samples is None else samples
+        if drawn:
+            if given is None:
+                raise ValueError(f"{drawn[0].label} is drawn: set [study] samples")
+            self.samples: int | None = _int(given, "[study] samples", 1)
+        else:
+            if study.get("samples") is not None:
+                raise ValueError("[study] samples is set, but no factor is drawn")
+            self.samples = None
+        n_sobol = sum(f.kind == "sobol" for f in factors)
+        if n_sobol and self.samples is not None and self.samples & (self.samples - 1):
+            low = 1 << (self.samples.bit_length() - 1)
+            raise ValueError(
+                f"[study] samples must be a power of 2 with sobol factors (Sobol balance), "
+                f"got {self.samples}; e.g. {low} or {2 * low}"
+            )
+        self.points = 1 if self.samples is None else self.samples * (n_sobol + 2 if n_sobol else 1)
+        self.cells = math.prod(len(f.levels) for f in factors if f.structured)
+        self.n_runs = self.cells * self.points
+        if self.n_runs > MAX_RUNS:
+            raise ValueError(
+                f"the study has {self.n_runs:,} runs, more than the bound of {MAX_RUNS:,}; "
+                "reduce samples or the grids"
+            )
+        self._draw_cache: dict[int, dict[int, np.ndarray]] = {}
+
+    def _base(self, base: Any, base_dir: Path | None) -> Scenario:
+        if base == "paper":
+            return Scenario.paper()
+        if isinstance(base, str):
+            path = Path(base)
+            if not path.is_absolute() and base_dir is not None:
+                path = base_dir / path
+            try:
+                return Scenario.load(path)
+            except OSError as exc:
+                raise ValueError(f"base: cannot read {path}: {exc.strerror or exc}") from None
+        if isinstance(base, Mapping):
+            return Scenario.from_dict(base, source="[base]", base_dir=base_dir)
+        raise ValueError(f'base must be "paper", a scenario file or a [base] table, got {base!r}')
+
+    def _check_keep_by(self) -> None:
+        from exoctl.study.engine import METRICS
+
+        by = self.keep_traces_by
+        if by == "first":
+            return
+        if isinstance(by, str) and ":" in by:
+            order, metric = by.split(":", 1)
+            if order in ("best", "worst") and metric in METRICS:
+                return
+        raise ValueError(
+            f"[study] keep_traces_by must be 'first', 'best:METRIC' or 'worst:METRIC' with "
+            f"METRIC one of {', '.join(METRICS)}; got {by!r}"
+        )
+
+    def _check_levels(self, factors: Sequence[Factor]) -> None:
+        """Build the base with each structured level: bad values fail here, by name.
+
+        A level is refused if no controller of the study accepts it (a ``params`` level
+        of one controller may be crossed with another; those runs are ``config_error``).
+        """
+        from exoctl._core import ConfigError
+
+        chooser = next((f for f in factors if f.fields == ("controller",)), None)
+        controllers = [lv[0] for lv in chooser.levels] if chooser else [self.base.controller]
+        for f in factors:
+            if not f.structured or f.kind == "replicates":
+                continue
+            for level in f.levels:
+                first: Exception | None = None
+                for controller in controllers if f is not chooser else [None]:
+                    doc = _copy(self._doc)
+                    if controller is not None:
+                        doc["controller"] = controller
+                    try:
+                        self._set(doc, f.fields, level)
+                        Scenario.from_dict(doc, source="scenario")
+                        break
+                    except (ConfigError, ValueError) as exc:
+                        first = first or exc
+                else:
+                    shown = level[0] if len(level) == 1 else list(level)
+                    raise ValueError(f"{f.label}: value {shown!r}: {first}") from None
+
+    @staticmethod
+    def _set(doc: dict[str, Any], fields: Sequence[str], values: Sequence[Any]) -> None:
+        # leg.* before true_leg.*: a true_leg made from leg starts from the run's leg.
+        pairs = sorted(zip(fields, values, strict=True), key=lambda p: p[0].startswith("true_leg"))
+        for path, value in pairs:
+            apply_path(doc, path, value)
+
+    # ----------------------------------------------------------------- constructors
+
+    @classmethod
+    def load(cls, path: str | Path, *, samples: int | None = None) -> Study:
+        """Read a study file.
+
+        Parameters
+        ----------
+        path : str or Path
+            The TOML file; a base scenario file or reference file it names is relative
+            to its directory.
+        samples : int, optional
+            Overrides ``[study] samples`` (e.g. a smaller study for a quick check).
+
+        Returns
+        -------
+        Study
+
+        Raises
+        ------
+        ConfigError
+            For any invalid entry; the message names the file, the factor and the field.
+        OSError
+            If the file cannot be read.
+        """
+        path = Path(path)
+        text = path.read_text(encoding="utf-8")
+        try:
+            data = tomllib.loads(text)
+        except tomllib.TOMLDecodeError as exc:
+            raise config_error(f"{path}: invalid TOML: {exc}") from None
+        study = cls(data, source=str(path), base_dir=path.parent, samples=samples, path=path)
+        study.text = text
+        return study
+
+    text: str = ""
+
+    @classmethod
+    def from_dict(
+        cls,
+        data: Mapping[str, Any],
+        *,
+        source: str = "<study>",
+        base_dir: Path | None = None,
+        samples: int | None = None,
+    ) -> Study:
+        """Build from parsed TOML data (see :meth:`load`)."""
+        study = cls(data, source=source, base_dir=base_dir, samples=samples)
+        study.text = tomli_w.dumps(dict(data))
+        return study
+
+    # ----------------------------------------------------------------- design
+
+    @property
+    def columns(self) -> tuple[str, ...]:
+        """The factor columns of the table: every field path, then ``replicate``."""
+        names = [p for f in self.factors for p in f.fields]
+        return (*names, "replicate")
+
+    @property
+    def kind(self) -> str:
+        """The study's shape: ``"sobol"``, ``"monte-carlo"``, ``"sweep"`` or ``"grid"``."""
+        kinds = {f.kind for f in self.factors}
+        if "sobol" in kinds:
+            return "sobol"
+        if kinds & set(DRAWN_KINDS):
+            return "monte-carlo"
+        return "sweep"
+
+    def _replicates(self) -> int:
+        return next((len(f.levels) for f in self.factors if f.kind == "replicates"), 1)
+
+    def draws(self, replicate: int) -> dict[int, np.ndarray]:
+        """The drawn factors' values for one replicate: factor index -> (points,) array."""
+        if replicate in self._draw_cache:
+            return self._draw_cache[replicate]
+        out: dict[int, np.ndarray] = {}
+        n = self.samples or 0
+        for design in ("lhs", "sobol"):
+            group = [f for f in self.factors if f.kind == design]
+            if not group:
+                continue
+            rng = _stream(self.seed, replicate, design + ":" + ",".join(f.fields[0] for f in group))
+            d = len(group)
+            if design == "lhs":
+                unit = _qmc("lhs", d, rng).random(n)
+            else:
+                unit = _saltelli(_qmc("sobol", 2 * d, rng).random(n), d)
+            for j, f in enumerate(group):
+                out[f.index] = f.args[0] + unit[:, j] * (f.args[1] - f.args[0])
+        for f in self.factors:
+            if f.kind not in ("uniform", "normal", "lognormal"):
+                continue
+            rng = _stream(self.seed, replicate, ",".join(f.fields))
+            a, b = f.args
+            if f.kind == "uniform":
+                x = rng.uniform(a, b, self.points)
+            elif f.truncate is None:
+                x = (
+                    rng.normal(a, b, self.points)
+                    if f.kind == "normal"
+                    else rng.lognormal(a, b, self.points)
+                )
+            else:
+                lo, hi = f.truncate
+                u = rng.random(self.points)
+                if f.kind == "normal":
+                    x = _truncnorm(u, a, b, lo, hi)
+                else:
+                    x = np.exp(
+                        _truncnorm(u, a, b, math.log(lo) if lo > 0 else -np.inf, math.log(hi))
+                    )
+            out[f.index] = x
+        self._draw_cache[replicate] = out
+        return out
+
+    def run_values(self, run: int) -> dict[str, Value]:
+        """The factor columns of run number `run` (``0 <= run < n_runs``), in order.
+
+        Runs are ordered by the structured factors (file order, first slowest), then by
+        point (draw) index.
+        """
+        if not 0 <= run < self.n_runs:
+            raise IndexError(run)
+        cell, point = divmod(run, self.points)
+        structured = [f for f in self.factors if f.structured]
+        sizes = [len(f.levels) for f in structured]
+        idx = (
+            dict(zip((f.index for f in structured), np.unravel_index(cell, sizes), strict=True))
+            if sizes
+            else {}
+        )
+        replicate = next((int(idx[f.index]) for f in structured if f.kind == "replicates"), 0)
+        draws = self.draws(replicate) if self.samples else {}
+        values: dict[str, Value] = {}
+        for f in self.factors:
+            if f.kind == "replicates":
+                continue
+            if f.structured:
+                level = f.levels[int(idx[f.index])]
+                values.update(zip(f.fields, level, strict=True))
+            else:
+                x = float(draws[f.index][point])
+                for path, integer in zip(f.fields, f.integer, strict=True):
+                    values[path] = round(x) if integer else x
+        values["replicate"] = replicate
+        return values
+
+    def sample_index(self, run: int) -> int:
+        """The draw (point) index of `run` within its replicate."""
+        return run % self.points
+
+    def run_doc(self, values: Mapping[str, Value]) -> dict[str, Any]:
+        """The scenario document of a run with factor columns `values`."""
+        doc = _copy(self._doc)
+        fields = [k for k in values if k != "replicate"]
+        self._set(doc, fields, [values[k] for k in fields])
+        return doc
+
+    def __repr__(self) -> str:
+        return f"Study({self.name!r}, runs={self.n_runs}, factors={len(self.factors)})"
+
+    def run(self, out: str | Path | None = None, **kwargs: Any) -> Any:
+        """Run the study; see :func:`exoctl.study.run_study` for the arguments."""
+        from exoctl.study.runner import run_study
+
+        return run_study(self, out, **kwargs)
+
+    def default_out(self) -> Path:
+        """Beside the study file, named after the study (``./NAME`` without a file)."""
+        parent = self.path.parent if self.path is not None else Path()
+        return parent / self.name
+
+
+def _fields_of(entry: Any) -> str:
+    if isinstance(entry, Mapping):
+        f = entry.get("field", entry.get("fields"))
+        if f is not None:
+            return f" (field {f!r})"
+    return ""
+
+
+def _copy(doc: Any) -> Any:
+    """A deep copy of plain TOML data (dicts, lists, scalars); faster than copy.deepcopy."""
+    if isinstance(doc, dict):
+        return {k: _copy(x) for k, x in doc.items()}
+    if isinstance(doc, list):
+        return [_copy(x) for x in doc]
+    return doc
+
+
+def _int(value: Any, what: str, minimum: int) -> int:
+    if isinstance(value, bool) or not isinstance(value, int) or value < minimum:
+        raise ValueError(f"{what} must be an integer >= {minimum}, got {value!r}")
+    return value

@@ -1,0 +1,119 @@
+"""Study throughput side by side with today's raw batch, on this computer.
+
+Runs one Monte Carlo design (the paper's scenario, AFOFTSMC or CSMC, true-leg mass x
+U(0.8, 1.2), disturbance amplitude U(0, 10)) three ways in one process and prints runs
+per second of each:
+
+- ``simulate_batch``: ``exoctl.simulate_batch`` of the design's scenarios in batches of
+  ``--chunk`` runs (traces kept, nothing stored): the core's raw rate today;
+- ``study local``: ``exoctl.run_study`` with the local backend (planning, scenario
+  building, metrics, chunk files and the table included), fresh output directory;
+- ``study ray``: the same on a two-node Ray cluster started here on 127.0.0.1
+  (``ray.cluster_utils.Cluster``, one CPU per node; cluster start-up not timed), if Ray
+  is installed.
+
+Run from the repository root::
+
+    python scripts/bench_study.py [--runs 2048] [--chunk 256] [--controller afoftsmc]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import tempfile
+import time
+from pathlib import Path
+
+import exoctl
+from exoctl.study.spec import Study
+
+
+def design(runs: int, chunk: int, controller: str) -> Study:
+    """The benchmark study: `runs` draws, chunks of `chunk` runs."""
+    return Study.from_dict(
+        {
+            "study": {"name": "bench", "seed": 1, "samples": runs, "chunk_size": chunk},
+            "factors": [
+                {"field": "controller", "choice": [controller]},
+                {"field": "true_leg.scale.mass", "uniform": [0.8, 1.2]},
+                {"field": "disturbance.amplitude", "uniform": [0.0, 10.0]},
+            ],
+        }
+    )
+
+
+def raw_batch(study: Study, chunk: int) -> float:
+    """Seconds for simulate_batch over the design, in batches of `chunk`."""
+    scenarios = [
+        exoctl.Scenario.from_dict(study.run_doc(study.run_values(j))) for j in range(study.n_runs)
+    ]
+    start = time.perf_counter()
+    for i in range(0, len(scenarios), chunk):
+        exoctl.simulate_batch(scenarios[i : i + chunk], on_error="return")
+    return time.perf_counter() - start
+
+
+def timed_study(study: Study, **kwargs: object) -> float:
+    """Seconds for run_study in a fresh output directory."""
+    with tempfile.TemporaryDirectory() as tmp:
+        start = time.perf_counter()
+        result = exoctl.run_study(study, Path(tmp) / "out", quiet=True, **kwargs)  # type: ignore[arg-type]
+        elapsed = time.perf_counter() - start
+        assert result.computed == study.n_runs
+    return elapsed
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Print runs/s of the three paths (or JSON)."""
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--runs", type=int, default=2048)
+    parser.add_argument("--chunk", type=int, default=256)
+    parser.add_argument("--controller", default="afoftsmc", choices=exoctl.scenario.CONTROLLERS)
+    parser.add_argument("--no-ray", action="store_true", help="skip the Ray measurement")
+    parser.add_argument("--json", action="store_true")
+    args = parser.parse_args(argv)
+    study = design(args.runs, args.chunk, args.controller)
+    rates = {
+        "simulate_batch": args.runs / raw_batch(study, args.chunk),
+        "study local": args.runs / timed_study(study),
+    }
+    if not args.no_ray:
+        try:
+            import ray
+            from ray.cluster_utils import Cluster
+        except ImportError:
+            print("ray not installed: no Ray measurement")
+        else:
+            node = {"node_ip_address": "127.0.0.1", "num_cpus": 1}
+            cluster = Cluster(
+                initialize_head=True, head_node_args={**node, "include_dashboard": False}
+            )
+            try:
+                cluster.add_node(**node)
+                cluster.wait_for_nodes()
+                rates["study ray (2 nodes)"] = args.runs / timed_study(
+                    study, backend="ray", address=cluster.address
+                )
+            finally:
+                if ray.is_initialized():
+                    ray.shutdown()
+                cluster.shutdown()
+    if args.json:
+        print(json.dumps(rates, indent=2))
+        return 0
+    print(
+        f"{args.runs} runs of {args.controller} (3 s each), chunks of {args.chunk}, "
+        f"{exoctl._core.batch_threads()} batch threads"
+    )
+    base = rates["simulate_batch"]
+    for name, rate in rates.items():
+        print(f"{name:<22} {rate:8.0f} runs/s  {rate / base:6.1%} of simulate_batch")
+    if "study ray (2 nodes)" in rates:
+        ratio = rates["study ray (2 nodes)"] / rates["study local"]
+        print(f"ray / local study: {ratio:.1%}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

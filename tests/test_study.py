@@ -1,0 +1,495 @@
+"""Studies: the study file, the design, the table, resume after SIGINT/SIGKILL, the CLI."""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import signal
+import subprocess
+import sys
+import textwrap
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import exoctl
+from exoctl.scenario import LegScale, LegSpec
+from exoctl.study import engine, runner, spec
+
+pa = pytest.importorskip("pyarrow")
+pytest.importorskip("pandas")
+pytest.importorskip("scipy")
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def write(tmp_path: Path, text: str, name: str = "study.toml") -> Path:
+    path = tmp_path / name
+    path.write_text(textwrap.dedent(text), encoding="utf-8")
+    return path
+
+
+def without_wall_time(table: pa.Table) -> bytes:
+    """The table's bytes (Arrow IPC) without the one non-deterministic column."""
+    sink = pa.BufferOutputStream()
+    t = table.drop(["wall_time"]).replace_schema_metadata(None)
+    with pa.ipc.new_stream(sink, t.schema) as w:
+        w.write_table(t)
+    return sink.getvalue().to_pybytes()
+
+
+SMALL = """
+    base = "paper"
+    [study]
+    name = "small"
+    seed = 3
+    samples = 4
+    chunk_size = 3
+    [[factors]]
+    field = "controller"
+    choice = ["csmc", "afoftsmc"]
+    [[factors]]
+    field = "true_leg.scale.mass"
+    uniform = [0.8, 1.2]
+    [[factors]]
+    field = "duration"
+    grid = [0.5]
+"""
+
+# --------------------------------------------------------------------------- LegScale
+
+
+def test_leg_scale_multiplies_masses_lengths_and_inertias() -> None:
+    base = LegSpec().build()
+    leg = LegSpec(scale=LegScale(mass=1.2, length=0.9, inertia=1.1)).build()
+    assert leg.m1 == pytest.approx(1.2 * base.m1) and leg.m2 == pytest.approx(1.2 * base.m2)
+    assert leg.l1 == pytest.approx(0.9 * base.l1) and leg.lc2 == pytest.approx(0.9 * base.lc2)
+    assert leg.i1 == pytest.approx(base.i1 * 1.2 * 0.9**2 * 1.1)
+    assert leg.g == base.g
+    assert LegSpec().to_dict() == LegSpec(scale=LegScale()).to_dict()  # identity not written
+
+
+def test_leg_scale_round_trips_through_toml() -> None:
+    sc = exoctl.Scenario.paper().replace(true_leg=LegSpec(scale=LegScale(mass=0.8)))
+    again = exoctl.Scenario.from_toml(sc.to_toml())
+    assert again == sc
+    assert again.true_leg is not None and again.true_leg.scale.mass == 0.8
+
+
+def test_leg_scale_rejects_bad_values_by_name() -> None:
+    with pytest.raises(exoctl.ConfigError, match=r"true_leg\.scale"):
+        exoctl.Scenario.from_dict({"true_leg": {"scale": {"mass": -1.0}}})
+    with pytest.raises(exoctl.ConfigError, match="unknown key 'weight'"):
+        exoctl.Scenario.from_dict({"true_leg": {"scale": {"weight": 1.0}}})
+
+
+# --------------------------------------------------------------------------- the study file
+
+
+def test_issue_example_has_2000_runs_crossed_with_common_draws() -> None:
+    study = exoctl.Study.load(ROOT / "examples/studies/mass-mc.toml")
+    assert study.n_runs == 2000 and study.kind == "monte-carlo"
+    first, second = study.run_values(0), study.run_values(1000)
+    assert (first["controller"], second["controller"]) == ("csmc", "afoftsmc")
+    # Both controllers see the same draws (paired comparison).
+    for j in (0, 17, 999):
+        a, b = study.run_values(j), study.run_values(1000 + j)
+        assert a["true_leg.scale.mass"] == b["true_leg.scale.mass"]
+    masses = np.array([study.run_values(j)["true_leg.scale.mass"] for j in range(1000)])
+    assert 0.8 <= masses.min() < 0.81 and 1.19 < masses.max() <= 1.2
+
+
+def test_draws_reproducible_and_independent_of_other_factors(tmp_path: Path) -> None:
+    a = spec.Study.from_dict(
+        {
+            "study": {"seed": 5, "samples": 50},
+            "factors": [
+                {"field": "disturbance.amplitude", "normal": [5.0, 1.0]},
+            ],
+        }
+    )
+    b = spec.Study.from_dict(
+        {
+            "study": {"seed": 5, "samples": 50},
+            "factors": [
+                {"field": "params.memory", "grid": [10, 20]},
+                {"field": "true_leg.scale.mass", "lognormal": [0.0, 0.1]},
+                {"field": "disturbance.amplitude", "normal": [5.0, 1.0]},
+            ],
+        }
+    )
+    xa = [a.run_values(j)["disturbance.amplitude"] for j in range(50)]
+    xb = [b.run_values(j)["disturbance.amplitude"] for j in range(50)]
+    assert xa == xb
+    assert xa != [
+        spec.Study.from_dict(
+            {
+                "study": {"seed": 6, "samples": 50},
+                "factors": [{"field": "disturbance.amplitude", "normal": [5.0, 1.0]}],
+            }
+        ).run_values(j)["disturbance.amplitude"]
+        for j in range(50)
+    ]
+
+
+def test_every_factor_kind() -> None:
+    study = spec.Study.from_dict(
+        {
+            "study": {"seed": 1, "samples": 8},
+            "factors": [
+                {"field": "params.q_c", "grid": {"logspace": [0.1, 10.0, 3]}},
+                {
+                    "fields": ["initial_error[1]", "initial_error[0]"],
+                    "zip": [[0.05, 0.0], [0.0, 0.01]],
+                },
+                {"replicates": 2},
+                {"field": "controller", "choice": ["csmc"]},
+                {"field": "true_leg.scale.length", "normal": [1.0, 0.05], "truncate": [0.95, 1.05]},
+                {"field": "disturbance.amplitude", "lhs": [0.0, 10.0]},
+                {"field": "substeps", "lhs": [1, 4]},
+            ],
+        }
+    )
+    assert study.n_runs == 3 * 2 * 2 * 1 * 8
+    rows = [study.run_values(j) for j in range(study.n_runs)]
+    assert sorted({r["params.q_c"] for r in rows}) == pytest.approx([0.1, 1.0, 10.0])
+    assert {(r["initial_error[1]"], r["initial_error[0]"]) for r in rows} == {
+        (0.05, 0.0),
+        (0.0, 0.01),
+    }
+    lengths = [r["true_leg.scale.length"] for r in rows]
+    assert 0.95 <= min(lengths) and max(lengths) <= 1.05
+    assert {r["substeps"] for r in rows} <= {1, 2, 3, 4}  # an integer field: rounded
+    assert all(isinstance(r["substeps"], int) for r in rows)
+    # Replicates draw independently; LHS puts one point in each of the 8 strata.
+    rep0 = [r["disturbance.amplitude"] for r in rows[:8]]
+    rep1 = [r["disturbance.amplitude"] for r in rows if r["replicate"] == 1][:8]
+    assert rep0 != rep1
+    assert sorted(int(x // 1.25) for x in rep0) == list(range(8))
+    doc = study.run_doc(rows[9])
+    assert doc["initial_error"][:2] == [rows[9]["initial_error[0]"], rows[9]["initial_error[1]"]]
+    assert doc["true_leg"]["scale"]["length"] == rows[9]["true_leg.scale.length"]
+    assert doc["leg"].get("scale") is None  # the nominal leg is unchanged
+
+
+def test_sobol_design_is_saltelli_layout() -> None:
+    study = spec.Study.from_dict(
+        {
+            "study": {"samples": 4},
+            "factors": [
+                {"field": "disturbance.amplitude", "sobol": [0.0, 10.0]},
+                {"field": "true_leg.scale.mass", "sobol": [0.8, 1.2]},
+            ],
+        }
+    )
+    assert study.n_runs == 4 * (2 + 2) and study.kind == "sobol"
+    pts = np.array(
+        [
+            [study.run_values(j)[f] for f in ("disturbance.amplitude", "true_leg.scale.mass")]
+            for j in range(study.n_runs)
+        ]
+    ).reshape(4, 4, 2)
+    a, b = pts[:, 0], pts[:, 3]
+    assert np.array_equal(pts[:, 1], np.c_[b[:, 0], a[:, 1]])
+    assert np.array_equal(pts[:, 2], np.c_[a[:, 0], b[:, 1]])
+
+
+@pytest.mark.parametrize(
+    ("factor", "match"),
+    [
+        (
+            {"field": "params.qc", "grid": [1.0]},
+            r"factor 1 \(field 'params.qc'\).*did you mean 'params.q_c'",
+        ),
+        (
+            {"field": "true_leg.scale.mas", "uniform": [0.8, 1.2]},
+            r"did you mean 'true_leg.scale.mass'",
+        ),
+        ({"field": "disturbance.amplitude", "uniform": [2.0, 1.0]}, "lo < hi"),
+        ({"field": "disturbance.amplitude", "grid": ["x"]}, "takes a number"),
+        ({"field": "controller", "choice": ["pid"]}, r"value 'pid'.*controller"),
+        ({"field": "params.memory", "grid": [1.5]}, "takes an integer"),
+        ({"field": "disturbance.amplitude", "unifrom": [0, 1]}, "did you mean 'uniform'"),
+        ({"field": "initial_error[7]", "grid": [0.0]}, "unknown field path"),
+        ({"field": "controller", "uniform": [0, 1]}, "not numeric"),
+        ({"field": "leg", "grid": [1.0]}, "is a table"),
+    ],
+)
+def test_bad_factor_is_a_config_error_naming_file_factor_and_field(
+    tmp_path: Path, factor: dict[str, object], match: str
+) -> None:
+    lines = [f"{k} = {json.dumps(v)}" for k, v in factor.items()]
+    path = write(tmp_path, "[study]\nsamples = 2\n[[factors]]\n" + "\n".join(lines) + "\n")
+    with pytest.raises(exoctl.ConfigError, match=match) as err:
+        exoctl.Study.load(path)
+    assert str(err.value).startswith(str(path))
+    assert "factor 1" in str(err.value)
+
+
+def test_other_bad_study_files(tmp_path: Path) -> None:
+    cases = {
+        "[study]\nnmae = 'x'\n": "unknown key 'nmae'",
+        "[study]\nsamples = 3\n": "no factor is drawn",
+        "[[factors]]\nfield = 'disturbance.amplitude'\nuniform = [0, 1]\n": (
+            "set \\[study\\] samples"
+        ),
+        "base = 'missing.toml'\n": "cannot read",
+        "[study]\nsamples = 3\n[[factors]]\nfield = 'params.q_c'\nsobol = [1, 2]\n": "power of 2",
+        "[study]\nkeep_traces = 1\nkeep_traces_by = 'best:rmse'\n": "keep_traces_by",
+        "[study\n": "invalid TOML",
+    }
+    for text, match in cases.items():
+        with pytest.raises(exoctl.ConfigError, match=match):
+            exoctl.Study.load(write(tmp_path, text))
+
+
+def test_too_large_a_study_is_refused_before_it_starts(tmp_path: Path) -> None:
+    text = "[study]\nsamples = 10000000\n"
+    text += "[[factors]]\nfield = 'controller'\nchoice = ['csmc', 'ftsmc']\n"
+    text += "[[factors]]\nfield = 'disturbance.amplitude'\nuniform = [0, 1]\n"
+    with pytest.raises(
+        exoctl.ConfigError, match="20,000,000 runs, more than the bound of 10,000,000"
+    ):
+        exoctl.Study.load(write(tmp_path, text))
+
+
+def test_base_file_and_inline_base(tmp_path: Path) -> None:
+    exoctl.Scenario.paper().replace(controller="ftsmc", duration=0.5).save(tmp_path / "sc.toml")
+    from_file = exoctl.Study.load(write(tmp_path, "base = 'sc.toml'\n"))
+    assert from_file.base.controller == "ftsmc" and from_file.n_runs == 1
+    inline = exoctl.Study.load(write(tmp_path, "[base]\ncontroller = 'csmc'\nduration = 0.5\n"))
+    assert inline.base.controller == "csmc"
+    with pytest.raises(exoctl.ConfigError, match=r"\[base\]"):
+        exoctl.Study.load(write(tmp_path, "[base]\ncontroler = 'csmc'\n"))
+
+
+def test_hash_is_that_of_the_resolved_scenario() -> None:
+    study = exoctl.Study.load(ROOT / "examples/studies/mass-mc.toml")
+    for j in (0, 1500):
+        doc = study.run_doc(study.run_values(j))
+        built = exoctl.Scenario.from_dict(doc).to_dict()
+        assert spec.scenario_hash(doc) == spec.scenario_hash(built)
+    # Restating a default does not change the hash; changing a value does.
+    base = exoctl.Scenario.paper().to_dict()
+    assert spec.scenario_hash(base) == spec.scenario_hash({**base, "params": {"memory": 100}})
+    assert spec.scenario_hash(base) != spec.scenario_hash({**base, "params": {"memory": 101}})
+
+
+# --------------------------------------------------------------------------- rows
+
+
+def test_row_metrics_match_exoctl_metrics() -> None:
+    sc = exoctl.Scenario.paper().replace(limits=exoctl.LimitsSpec.exoskeleton())
+    res = exoctl.simulate(sc)
+    (row,) = engine.run_chunk([sc])
+    summary = exoctl.metrics.summarize(res)
+    assert row["hip_rmse"] == summary.hip_rmse and row["knee_mte"] == summary.knee_max
+    assert row["knee_chattering"] == summary.knee_chattering
+    assert row["knee_rmse_paper"] == float(exoctl.metrics.rmse(res.e[1:, 1:])[0])
+    assert row["hip_late_max"] == float(np.abs(res.e[0, 1500:]).max())
+    assert row["knee_energy"] == float(np.sum(np.abs(res.tau[1] * res.qd[1])) * sc.dt)
+    assert row["hip_peak_dtau"] == float(np.abs(np.diff(res.tau[0])).max() / sc.dt)
+    assert 0.0 < row["saturated"] < 1.0  # AFOFTSMC's first steps hit the profile's limits
+    assert row["outcome"] == "ok" and row["stop_step"] == -1
+    assert set(row) == {c.name for c in engine.RUN_COLUMNS}
+
+
+def test_failed_runs_become_rows_with_their_outcome() -> None:
+    ok = exoctl.Scenario.paper().replace(duration=0.2)
+    limited = ok.replace(limits=exoctl.LimitsSpec(joint_min=(-0.01, -0.01), joint_max=(0.01, 0.01)))
+    bad = {**ok.to_dict(), "controller": "csmc", "params": {"memory": 5}}
+    out = engine.execute([ok.to_dict(), limited.to_dict(), bad])
+    outcomes = [r["outcome"] for r in out["rows"]]
+    assert outcomes == ["ok", "joint_limit", "config_error"]
+    assert out["rows"][1]["stop_step"] >= 0 and math.isnan(out["rows"][1]["hip_rmse"])
+    assert "memory" in out["rows"][2]["error"]
+
+
+# --------------------------------------------------------------------------- running
+
+
+def test_small_study_table_resume_and_changes(tmp_path: Path) -> None:
+    path = write(tmp_path, SMALL)
+    calls: list[tuple[int, int]] = []
+    res = exoctl.run_study(path, progress=lambda d, t: calls.append((d, t)))
+    assert res.out == tmp_path / "small" and len(res) == 8 and res.computed == 8
+    assert calls[0] == (0, 8) and calls[-1] == (8, 8) and len(calls) == 1 + 3  # 3 chunks
+    t = res.table
+    names = t.column_names
+    assert names[:3] == ["run", "controller", "true_leg.scale.mass"]
+    assert names[names.index("duration") + 1 :][:3] == ["replicate", "sample", "seed"]
+    assert set(engine.METRICS) <= set(names)
+    assert t.schema.field("knee_rmse").metadata[b"unit"] == b"rad"
+    assert t.schema.field("hip_energy").metadata[b"unit"] == b"J"
+    assert json.loads(t.schema.metadata[b"exoctl.study"])["kind"] == "monte-carlo"
+    assert set(t.column("outcome").to_pylist()) == {"ok"}
+    assert t.column("exoctl_version").to_pylist() == [exoctl.__version__] * 8
+    import pyarrow.parquet as pq
+
+    stored = pq.read_table(res.out / "results.parquet")
+    assert without_wall_time(stored) == without_wall_time(t)
+    header = (res.out / "results.csv").read_text().splitlines()[0]
+    assert header.replace('"', "").split(",") == names
+    # Row j is the run of the design's scenario j.
+    j = 5
+    study = exoctl.Study.load(path)
+    sc = exoctl.Scenario.from_dict(study.run_doc(study.run_values(j)))
+    assert (
+        t.column("knee_rmse")[j].as_py() == exoctl.metrics.summarize(exoctl.simulate(sc)).knee_rmse
+    )
+
+    again = exoctl.run_study(path)
+    assert again.computed == 0 and again.reused == 8
+    assert without_wall_time(again.table) == without_wall_time(t)
+
+    # More draws: only the new runs compute, and the old rows are unchanged.
+    more = exoctl.run_study(path, samples=6)
+    assert more.computed == 4 and len(more) == 12
+    df_old, df_new = t.to_pandas(), more.to_pandas()
+    for c in ("csmc", "afoftsmc"):
+        old = (
+            df_old[df_old.controller == c].drop(columns=["run", "wall_time"]).reset_index(drop=True)
+        )
+        new = df_new[df_new.controller == c].drop(columns=["run", "wall_time"]).head(4)
+        assert old.equals(new.reset_index(drop=True))
+
+
+def test_chunking_does_not_change_the_table(tmp_path: Path) -> None:
+    a = exoctl.run_study(write(tmp_path, SMALL), tmp_path / "a")
+    b = exoctl.run_study(
+        write(tmp_path, SMALL.replace("chunk_size = 3", "chunk_size = 8"), "s2.toml"),
+        tmp_path / "b",
+    )
+    assert without_wall_time(a.table) == without_wall_time(b.table)
+
+
+def test_summary_keep_traces_and_duplicates(tmp_path: Path) -> None:
+    text = SMALL + "\n[[factors]]\nreplicates = 2\n"
+    text = text.replace(
+        'name = "small"',
+        'name = "small"\n    keep_traces = 2\n    keep_traces_by = "worst:knee_rmse"',
+    )
+    res = exoctl.run_study(write(tmp_path, text))
+    assert len(res) == 16
+    s = res.summary(metrics=["knee_rmse", "hip_mte"])
+    assert list(s["controller"]) == ["afoftsmc", "csmc"]
+    df = res.to_pandas()
+    csmc = df[df.controller == "csmc"].knee_rmse
+    row = s[s.controller == "csmc"].iloc[0]
+    assert row.knee_rmse_median == pytest.approx(csmc.median())
+    assert row.knee_rmse_worst == csmc.max() and row.failure_rate == 0.0
+    assert row.knee_rmse_iqr == pytest.approx(csmc.quantile(0.75) - csmc.quantile(0.25))
+    worst = df.sort_values("knee_rmse", ascending=False).run.tolist()[:2]
+    kept = sorted(res.out.glob("traces/*.npz"))
+    assert [int(p.stem.split("_")[1]) for p in kept] == sorted(worst)
+    with np.load(kept[0]) as z:
+        j = int(kept[0].stem.split("_")[1])
+        e = z["q_ref"] - z["q"]
+        assert float(exoctl.metrics.rmse(e)[1]) == df.knee_rmse[j]
+
+
+def test_replicates_without_draws_run_once(tmp_path: Path) -> None:
+    text = "[study]\nname = 'rep'\n[[factors]]\nreplicates = 3\n"
+    text += "[[factors]]\nfield = 'duration'\ngrid = [0.2]\n"
+    res = exoctl.run_study(write(tmp_path, text))
+    assert len(res) == 3  # three rows ...
+    assert len(set(res.table.column("scenario_hash").to_pylist())) == 1
+    assert len(list((res.out / "chunks").glob("*.json"))) == 1  # ... from one run
+
+
+def test_chunks_hold_at_most_chunk_size_runs(tmp_path: Path) -> None:
+    res = exoctl.run_study(write(tmp_path, SMALL))
+    files = sorted((res.out / "chunks").glob("*.json"))
+    sizes = [len(json.loads(p.read_text())["rows"]) for p in files]
+    assert sorted(sizes) == [2, 3, 3]
+
+
+# --------------------------------------------------------------------------- interruption
+
+INTERRUPTED = """
+    base = "paper"
+    [study]
+    name = "long"
+    seed = 11
+    samples = 600
+    chunk_size = 20
+    [[factors]]
+    field = "true_leg.scale.mass"
+    uniform = [0.8, 1.2]
+    [[factors]]
+    field = "disturbance.amplitude"
+    uniform = [0.0, 10.0]
+"""
+
+
+def _interrupt(path: Path, out: Path, sig: int) -> int:
+    cmd = [
+        sys.executable,
+        "-m",
+        "exoctl.cli",
+        "study",
+        "run",
+        str(path),
+        "--out",
+        str(out),
+        "--quiet",
+    ]
+    proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+    deadline = time.monotonic() + 120
+    chunks = out / "chunks"
+    while time.monotonic() < deadline and proc.poll() is None:
+        if chunks.is_dir() and len(list(chunks.glob("*.json"))) >= 3:
+            break
+        time.sleep(0.005)
+    assert proc.poll() is None, "the study finished before it could be interrupted"
+    proc.send_signal(sig)
+    proc.wait(timeout=60)
+    return proc.returncode
+
+
+@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGKILL])
+def test_interrupted_study_resumes_to_the_same_table(tmp_path: Path, sig: int) -> None:
+    path = write(tmp_path, INTERRUPTED)
+    out = tmp_path / "interrupted"
+    code = _interrupt(path, out, sig)
+    assert code == (130 if sig == signal.SIGINT else -signal.SIGKILL)
+    assert not (out / "results.parquet").exists()
+    finished = len(list((out / "chunks").glob("*.json")))
+    assert 3 <= finished < 30
+    assert not list((out / "chunks").glob(".*.tmp"))  # no half-written chunk
+    resumed = exoctl.run_study(path, out)
+    assert resumed.reused == 20 * finished and resumed.computed == 600 - 20 * finished
+    whole = exoctl.run_study(path, tmp_path / "whole")
+    assert whole.computed == 600
+    assert without_wall_time(resumed.table) == without_wall_time(whole.table)
+
+
+# --------------------------------------------------------------------------- CLI
+
+
+def test_cli_run_and_report(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    from exoctl.cli import main
+
+    path = write(tmp_path, SMALL)
+    assert main(["study", "run", str(path), "--quiet"]) == 0
+    assert "8 runs (8 computed, 0 from finished chunks)" in capsys.readouterr().out
+    assert main(["study", "report", str(tmp_path / "small")]) == 0
+    out = capsys.readouterr().out
+    assert "failure_rate" in out and "knee_rmse_median" in out
+    assert (tmp_path / "small" / "box_knee_rmse.png").stat().st_size > 1000
+    assert main(["study", "run", str(write(tmp_path, "[study\n", "bad.toml"))]) == 2
+    assert "invalid TOML" in capsys.readouterr().err
+
+
+def test_progress_bar_only_on_a_terminal(tmp_path: Path) -> None:
+    assert runner._bar(10, 0, quiet=False) is None  # pytest's stderr is not a TTY
+    assert runner._bar(10, 0, quiet=True) is None
+
+
+def test_local_backend_records_its_node(tmp_path: Path) -> None:
+    res = exoctl.run_study(write(tmp_path, SMALL))
+    assert list(res.nodes) == [f"local:{os.uname().nodename}:{os.getpid()}"]
+    assert sum(res.nodes.values()) == 3
