@@ -278,6 +278,18 @@ def test_hash_is_that_of_the_resolved_scenario() -> None:
     assert spec.scenario_hash(base) != spec.scenario_hash({**base, "params": {"memory": 101}})
 
 
+def test_canonical_toml_is_toml_and_independent_of_key_order() -> None:
+    import tomllib
+
+    doc = exoctl.Scenario.paper().replace(limits=exoctl.LimitsSpec.exoskeleton()).to_dict()
+    doc["reference"]["path"] = 'a "quoted" päth'
+    doc["extra"] = {"x-y": [1e-5, -0.0, 1e16, math.inf], "flag": True}
+    text = spec.canonical_toml(doc)
+    assert tomllib.loads(text) == doc
+    shuffled = dict(reversed(list(doc.items())))
+    assert spec.canonical_toml(shuffled) == text
+
+
 # --------------------------------------------------------------------------- rows
 
 

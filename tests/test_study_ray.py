@@ -18,6 +18,10 @@ import exoctl
 
 pytest.importorskip("pyarrow")
 
+# The cluster lives on 127.0.0.1 only; Ray keeps loopback addresses with this switch
+# (exoctl.study.runner sets it too when it starts or joins a loopback Ray).
+os.environ.setdefault("RAY_ENABLE_WINDOWS_OR_OSX_CLUSTER", "0")
+
 if os.environ.get("EXOCTL_REQUIRE_RAY"):
     import ray
     from ray.cluster_utils import Cluster

@@ -22,6 +22,7 @@ from __future__ import annotations
 import hashlib
 import json
 import math
+import os
 import sys
 from collections.abc import Callable, Iterable, Iterator, Mapping, Sequence
 from dataclasses import dataclass
@@ -98,7 +99,18 @@ def _local(tasks: Iterable[_Task], address: str | None) -> Iterator[tuple[_Task,
         yield task, execute(task.docs)
 
 
+#: Ray replaces a loopback address by the machine's outward IP unless its "no cluster"
+#: switch is set (read when ray is imported); a Ray on 127.0.0.1 needs it.
+_RAY_LOOPBACK_ENV = "RAY_ENABLE_WINDOWS_OR_OSX_CLUSTER"
+
+
+def _is_loopback(address: str | None) -> bool:
+    return address is None or address.rsplit(":", 1)[0] in ("127.0.0.1", "localhost")
+
+
 def _ray(tasks: Sequence[_Task], address: str | None) -> Iterator[tuple[_Task, dict[str, Any]]]:
+    if _is_loopback(address) and "ray" not in sys.modules:
+        os.environ.setdefault(_RAY_LOOPBACK_ENV, "0")
     try:
         import ray
     except ImportError:
