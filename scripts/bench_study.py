@@ -21,12 +21,17 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import tempfile
 import time
 from pathlib import Path
 
 import exoctl
 from exoctl.study.spec import Study
+
+# The benchmark cluster lives on 127.0.0.1; Ray keeps loopback addresses with this switch,
+# read when ray is imported (see docs/studies.md, "Backends").
+os.environ.setdefault("RAY_ENABLE_WINDOWS_OR_OSX_CLUSTER", "0")
 
 
 def design(runs: int, chunk: int, controller: str) -> Study:
@@ -74,6 +79,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--json", action="store_true")
     args = parser.parse_args(argv)
     study = design(args.runs, args.chunk, args.controller)
+    timed_study(design(2, 2, args.controller))  # warm-up: first imports (pyarrow, pandas)
     rates = {
         "simulate_batch": args.runs / raw_batch(study, args.chunk),
         "study local": args.runs / timed_study(study),

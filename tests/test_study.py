@@ -505,3 +505,39 @@ def test_local_backend_records_its_node(tmp_path: Path) -> None:
     res = exoctl.run_study(write(tmp_path, SMALL))
     assert list(res.nodes) == [f"local:{os.uname().nodename}:{os.getpid()}"]
     assert sum(res.nodes.values()) == 3
+
+
+def test_report_draws_a_heatmap_for_a_2d_grid(tmp_path: Path) -> None:
+    from exoctl.study.report import report
+
+    text = """
+        [study]
+        name = "grid2"
+        [[factors]]
+        field = "controller"
+        choice = ["csmc"]
+        [[factors]]
+        field = "params.q_c"
+        grid = [1.0, 5.0]
+        [[factors]]
+        field = "disturbance.amplitude"
+        grid = [0.0, 5.0, 10.0]
+        [[factors]]
+        field = "duration"
+        grid = [0.3]
+    """
+    res = exoctl.run_study(write(tmp_path, text))
+    files = report(res.out, ["knee_rmse"], echo=False)
+    assert res.out / "heatmap_knee_rmse.png" in files
+    summary = (res.out / "summary.csv").read_text().splitlines()
+    assert len(summary) == 1 + 6  # one row per grid cell
+
+
+def test_docs_list_every_column_with_its_unit() -> None:
+    text = (ROOT / "docs" / "studies.md").read_text(encoding="utf-8")
+    rows = [line for line in text.splitlines() if line.startswith("| `")]
+    for column in engine.SCHEMA:
+        row = next((r for r in rows if f"`{column.name}`" in r.split("|")[1]), None)
+        assert row is not None, f"docs/studies.md does not list {column.name}"
+        unit = row.split("|")[2].strip()
+        assert unit == (column.unit or "—"), column.name

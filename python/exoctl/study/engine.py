@@ -21,6 +21,7 @@ from __future__ import annotations
 import math
 import os
 import socket
+import sys
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
@@ -67,7 +68,7 @@ def _joint_columns() -> list[Column]:
         ("late_max", "rad", "max |e| over t >= duration / 2"),
         ("peak_tau", "N·m", "max |tau(k)|"),
         ("peak_dtau", "N·m/s", "max |tau(k) - tau(k-1)| / T"),
-        ("chattering", "N·m", "mean |tau(k) - tau(k-1)| over k = 1..N-1 (per step)"),
+        ("chattering", "N·m per step", "mean |tau(k) - tau(k-1)| over k = 1..N-1"),
         ("energy", "J", "actuator energy sum_k |tau(k) qd(k)| T (ZOH torque, step-start speed)"),
     ]
     for joint in ("hip", "knee"):
@@ -202,13 +203,9 @@ def run_chunk(scenarios: Sequence[Any]) -> list[dict[str, Any]]:
 
 def node_id() -> str:
     """Where a chunk ran: the Ray node id inside a Ray worker, else ``local:HOST:PID``."""
-    try:
-        import ray
-
-        if ray.is_initialized():
-            return str(ray.get_runtime_context().get_node_id())
-    except ImportError:
-        pass
+    ray = sys.modules.get("ray")  # never imported here: importing ray takes seconds
+    if ray is not None and ray.is_initialized():
+        return str(ray.get_runtime_context().get_node_id())
     return f"local:{socket.gethostname()}:{os.getpid()}"
 
 

@@ -816,21 +816,17 @@ class Study:
         if not 0 <= run < self.n_runs:
             raise IndexError(run)
         cell, point = divmod(run, self.points)
-        structured = [f for f in self.factors if f.structured]
-        sizes = [len(f.levels) for f in structured]
-        idx = (
-            dict(zip((f.index for f in structured), np.unravel_index(cell, sizes), strict=True))
-            if sizes
-            else {}
-        )
-        replicate = next((int(idx[f.index]) for f in structured if f.kind == "replicates"), 0)
+        idx: dict[int, int] = {}
+        for f in reversed([f for f in self.factors if f.structured]):  # last varies fastest
+            cell, idx[f.index] = divmod(cell, len(f.levels))
+        replicate = next((idx[f.index] for f in self.factors if f.kind == "replicates"), 0)
         draws = self.draws(replicate) if self.samples else {}
         values: dict[str, Value] = {}
         for f in self.factors:
             if f.kind == "replicates":
                 continue
             if f.structured:
-                level = f.levels[int(idx[f.index])]
+                level = f.levels[idx[f.index]]
                 values.update(zip(f.fields, level, strict=True))
             else:
                 x = float(draws[f.index][point])
