@@ -246,6 +246,17 @@ def test_other_bad_study_files(tmp_path: Path) -> None:
             exoctl.Study.load(write(tmp_path, text))
 
 
+def test_reference_paths_are_relative_to_the_study_and_checked(tmp_path: Path) -> None:
+    csv = Path(exoctl.__file__).parent / "data" / "healthy_gait_hip_knee.csv"
+    (tmp_path / "gait.csv").write_bytes(csv.read_bytes())
+    ok = "[[factors]]\nfield = 'reference.path'\nchoice = ['gait.csv']\n"
+    study = exoctl.Study.load(write(tmp_path, ok))
+    assert study.run_values(0)["reference.path"] == str(tmp_path / "gait.csv")
+    bad = ok.replace("gait.csv", "missing.csv")
+    with pytest.raises(exoctl.ConfigError, match=r"factor 1 \(field 'reference.path'\).*missing"):
+        exoctl.Study.load(write(tmp_path, bad))
+
+
 def test_too_large_a_study_is_refused_before_it_starts(tmp_path: Path) -> None:
     text = "[study]\nsamples = 10000000\n"
     text += "[[factors]]\nfield = 'controller'\nchoice = ['csmc', 'ftsmc']\n"

@@ -123,8 +123,8 @@ def _ray(tasks: Sequence[_Task], address: str | None) -> Iterator[tuple[_Task, d
             ray.init(include_dashboard=False, _node_ip_address="127.0.0.1", log_to_driver=False)
     # One task per CPU Ray schedules, so the core's batch in it gets one thread.
     remote = ray.remote(num_cpus=1, runtime_env={"env_vars": {"RAYON_NUM_THREADS": "1"}})(execute)
+    inflight: dict[Any, _Task] = {}
     try:
-        inflight: dict[Any, _Task] = {}
         todo = list(tasks)
         limit = max(2, 2 * int(ray.cluster_resources().get("CPU", 1)))
         while todo or inflight:
@@ -135,7 +135,7 @@ def _ray(tasks: Sequence[_Task], address: str | None) -> Iterator[tuple[_Task, d
             for ref in ready:
                 yield inflight.pop(ref), ray.get(ref)
     finally:
-        for ref in list(locals().get("inflight", {})):
+        for ref in inflight:  # interrupted: the finished chunks are already written
             ray.cancel(ref, force=True)
         if started:
             ray.shutdown()

@@ -27,7 +27,6 @@ depend on the backend, the chunking or the other factors.
 
 from __future__ import annotations
 
-import copy
 import difflib
 import hashlib
 import json
@@ -42,7 +41,6 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-import tomli_w
 
 from exoctl._validate import config_error
 from exoctl.scenario import CONTROLLERS, ExoLinks, Scenario
@@ -106,7 +104,8 @@ def canonical_toml(doc: Mapping[str, Any]) -> str:
     """TOML text of plain data with every table's keys sorted: one text per content.
 
     ``tomllib.loads(canonical_toml(d)) == d`` for TOML-representable `d`. Written here
-    rather than with tomli_w because it runs once per run of a study (about 10x faster).
+    rather than with tomli_w because it runs once per run of a study (2.5x faster, timeit
+    on the paper scenario).
 
     Parameters
     ----------
@@ -182,8 +181,8 @@ def _parse_path(path: str) -> list[tuple[str, int | None]]:
 
 def _template(base: Mapping[str, Any]) -> dict[str, Any]:
     """Every settable field: the base document plus the optional tables with defaults."""
-    t = copy.deepcopy(dict(base))
-    t.setdefault("true_leg", copy.deepcopy(t["leg"]))
+    t = _copy(dict(base))
+    t.setdefault("true_leg", _copy(t["leg"]))
     for leg in ("leg", "true_leg"):
         t[leg].setdefault("scale", {"mass": 1.0, "length": 1.0, "inertia": 1.0})
         t[leg].setdefault("exo", ExoLinks().to_dict())
@@ -260,7 +259,7 @@ def apply_path(doc: dict[str, Any], path: str, value: Any) -> None:
         last = depth == len(parts) - 1
         if key not in node:
             if key == "true_leg":
-                node[key] = copy.deepcopy(doc["leg"])
+                node[key] = _copy(doc["leg"])
             elif not last or index is not None:
                 if depth == 1 and parts[0][0] == "params" and index is not None:
                     node[key] = list(_defaults(str(doc["controller"]))[key])
@@ -676,10 +675,14 @@ class Study:
                         doc["controller"] = controller
                     try:
                         self._set(doc, f.fields, level)
-                        Scenario.from_dict(doc, source="scenario")
+                        sc = Scenario.from_dict(doc, source="scenario")
+                        if any(p.startswith("reference.") for p in f.fields):
+                            sc.reference.series()  # the file is read and fitted per run
                         break
                     except (ConfigError, ValueError) as exc:
                         first = first or exc
+                    except OSError as exc:
+                        first = first or ValueError(f"cannot read {exc.filename}: {exc.strerror}")
                 else:
                     shown = level[0] if len(level) == 1 else list(level)
                     raise ValueError(f"{f.label}: value {shown!r}: {first}") from None
@@ -722,11 +725,7 @@ class Study:
             data = tomllib.loads(text)
         except tomllib.TOMLDecodeError as exc:
             raise config_error(f"{path}: invalid TOML: {exc}") from None
-        study = cls(data, source=str(path), base_dir=path.parent, samples=samples, path=path)
-        study.text = text
-        return study
-
-    text: str = ""
+        return cls(data, source=str(path), base_dir=path.parent, samples=samples, path=path)
 
     @classmethod
     def from_dict(
@@ -738,9 +737,7 @@ class Study:
         samples: int | None = None,
     ) -> Study:
         """Build from parsed TOML data (see :meth:`load`)."""
-        study = cls(data, source=source, base_dir=base_dir, samples=samples)
-        study.text = tomli_w.dumps(dict(data))
-        return study
+        return cls(data, source=source, base_dir=base_dir, samples=samples)
 
     # ----------------------------------------------------------------- design
 
