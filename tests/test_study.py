@@ -552,3 +552,33 @@ def test_docs_list_every_column_with_its_unit() -> None:
         assert row is not None, f"docs/studies.md does not list {column.name}"
         unit = row.split("|")[2].strip()
         assert unit == (column.unit or "—"), column.name
+
+
+def test_progress_bar_on_a_terminal_shows_runs_rate_and_eta(tmp_path: Path) -> None:
+    import fcntl
+    import pty
+    import struct
+    import termios
+
+    pytest.importorskip("tqdm")
+    path = write(tmp_path, SMALL)
+    master, slave = pty.openpty()
+    fcntl.ioctl(slave, termios.TIOCSWINSZ, struct.pack("HHHH", 24, 100, 0, 0))  # 100 columns
+    cmd = [sys.executable, "-m", "exoctl.cli", "study", "run", str(path)]
+    proc = subprocess.run(cmd, stdout=subprocess.DEVNULL, stderr=slave, check=True, timeout=300)
+    os.close(slave)
+    assert proc.returncode == 0
+    shown = b""
+    while True:
+        try:
+            chunk = os.read(master, 65536)
+        except OSError:  # the terminal's other end is closed: all read
+            break
+        if not chunk:
+            break
+        shown += chunk
+    os.close(master)
+    text = shown.decode(errors="replace")
+    assert "8/8" in text and "run/s" in text and "<" in text  # done/total, rate, ETA
+    quiet = subprocess.run([*cmd, "--quiet"], stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+    assert quiet.stderr == b""
