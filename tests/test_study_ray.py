@@ -86,6 +86,17 @@ def test_ray_two_node_table_equals_local(cluster: Any, tmp_path: Path) -> None:
     assert _bytes(on_ray.table) == _bytes(local.table)
 
 
+def test_ray_without_address_starts_and_stops_its_own_local_ray(tmp_path: Path) -> None:
+    path = tmp_path / "s.toml"
+    text = textwrap.dedent(STUDY).replace("samples = 20", "samples = 2")
+    path.write_text(text, encoding="utf-8")
+    res = exoctl.run_study(path, tmp_path / "o", backend="ray")
+    assert res.computed == 4 and len(res.nodes) == 1
+    assert not ray.is_initialized()
+    local = exoctl.run_study(path, tmp_path / "local")
+    assert _bytes(res.table) == _bytes(local.table)
+
+
 def test_ray_backend_refuses_address_on_local(tmp_path: Path) -> None:
     path = tmp_path / "s.toml"
     path.write_text(textwrap.dedent(STUDY), encoding="utf-8")

@@ -120,7 +120,13 @@ def _ray(tasks: Sequence[_Task], address: str | None) -> Iterator[tuple[_Task, d
         if address is not None:
             ray.init(address=address, log_to_driver=False)
         else:
-            ray.init(include_dashboard=False, _node_ip_address="127.0.0.1", log_to_driver=False)
+            # "local": a new Ray of our own, not one found on this machine (e.g. `ray start`).
+            ray.init(
+                address="local",
+                include_dashboard=False,
+                _node_ip_address="127.0.0.1",
+                log_to_driver=False,
+            )
     # One task per CPU Ray schedules, so the core's batch in it gets one thread.
     remote = ray.remote(num_cpus=1, runtime_env={"env_vars": {"RAYON_NUM_THREADS": "1"}})(execute)
     inflight: dict[Any, _Task] = {}
