@@ -12,6 +12,8 @@ per second of each:
   (``ray.cluster_utils.Cluster``, one CPU per node; cluster start-up not timed), if Ray
   is installed.
 
+The three alternate over ``--rounds`` rounds and the median time of each is kept.
+
 Run from the repository root::
 
     python scripts/bench_study.py [--runs 2048] [--chunk 256] [--controller afoftsmc]
@@ -22,8 +24,10 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import statistics
 import tempfile
 import time
+from collections.abc import Callable
 from pathlib import Path
 
 import exoctl
@@ -70,20 +74,22 @@ def timed_study(study: Study, **kwargs: object) -> float:
 
 
 def main(argv: list[str] | None = None) -> int:
-    """Print runs/s of the three paths (or JSON)."""
+    """Print runs/s of the three paths (or JSON): the median of interleaved rounds."""
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--runs", type=int, default=2048)
     parser.add_argument("--chunk", type=int, default=256)
+    parser.add_argument("--rounds", type=int, default=3, help="interleaved rounds (median kept)")
     parser.add_argument("--controller", default="afoftsmc", choices=exoctl.scenario.CONTROLLERS)
     parser.add_argument("--no-ray", action="store_true", help="skip the Ray measurement")
     parser.add_argument("--json", action="store_true")
     args = parser.parse_args(argv)
     study = design(args.runs, args.chunk, args.controller)
     timed_study(design(2, 2, args.controller))  # warm-up: first imports (pyarrow, pandas)
-    rates = {
-        "simulate_batch": args.runs / raw_batch(study, args.chunk),
-        "study local": args.runs / timed_study(study),
+    paths: dict[str, Callable[[], float]] = {
+        "simulate_batch": lambda: raw_batch(study, args.chunk),
+        "study local": lambda: timed_study(study),
     }
+    cluster = None
     if not args.no_ray:
         try:
             import ray
@@ -95,22 +101,31 @@ def main(argv: list[str] | None = None) -> int:
             cluster = Cluster(
                 initialize_head=True, head_node_args={**node, "include_dashboard": False}
             )
-            try:
-                cluster.add_node(**node)
-                cluster.wait_for_nodes()
-                rates["study ray (2 nodes)"] = args.runs / timed_study(
-                    study, backend="ray", address=cluster.address
-                )
-            finally:
-                if ray.is_initialized():
-                    ray.shutdown()
-                cluster.shutdown()
+            cluster.add_node(**node)
+            cluster.wait_for_nodes()
+            address = cluster.address
+            paths["study ray (2 nodes)"] = lambda: timed_study(
+                study, backend="ray", address=address
+            )
+    # Rounds alternate the paths, so that a change of machine load hits them alike.
+    times: dict[str, list[float]] = {name: [] for name in paths}
+    try:
+        for _ in range(args.rounds):
+            for name, run in paths.items():
+                times[name].append(run())
+    finally:
+        if cluster is not None:
+            if ray.is_initialized():
+                ray.shutdown()
+            cluster.shutdown()
+    rates = {name: args.runs / statistics.median(t) for name, t in times.items()}
     if args.json:
         print(json.dumps(rates, indent=2))
         return 0
     print(
         f"{args.runs} runs of {args.controller} (3 s each), chunks of {args.chunk}, "
-        f"{exoctl._core.batch_threads()} batch threads"
+        f"{exoctl._core.batch_threads()} batch threads, median of {args.rounds} "
+        f"interleaved rounds, load average {os.getloadavg()[0]:.1f}"
     )
     base = rates["simulate_batch"]
     for name, rate in rates.items():
