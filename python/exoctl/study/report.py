@@ -83,11 +83,8 @@ def sobol_indices(result: StudyResult, metric: str) -> Any:
 
     info = result.info
     factors = [f for f in info["factors"] if f["kind"] == "sobol"]
-    problem = {
-        "num_vars": len(factors),
-        "names": [f["fields"][0] for f in factors],
-        "bounds": [f["args"] for f in factors],
-    }
+    labels: list[str] = [f["fields"][0] for f in factors]
+    problem = {"num_vars": len(factors), "names": labels, "bounds": [f["args"] for f in factors]}
     df = result.to_pandas().sort_values("run")
     names = [*_swept(info), "replicate"]
     rows = []
@@ -95,7 +92,7 @@ def sobol_indices(result: StudyResult, metric: str) -> Any:
         y = g[metric].to_numpy(dtype=float)
         si = sobol.analyze(problem, y, calc_second_order=False, conf_level=0.95, seed=info["seed"])
         key = key if isinstance(key, tuple) else (key,)
-        for i, name in enumerate(problem["names"]):
+        for i, name in enumerate(labels):
             rows.append(
                 {
                     **dict(zip(names, key, strict=True)),
@@ -214,4 +211,4 @@ def report(
 
 def _unit(result: StudyResult, metric: str) -> str:
     meta = result.table.schema.field(metric).metadata or {}
-    return meta.get(b"unit", b"").decode()
+    return str(meta.get(b"unit", b"").decode())

@@ -181,7 +181,7 @@ def _parse_path(path: str) -> list[tuple[str, int | None]]:
 
 def _template(base: Mapping[str, Any]) -> dict[str, Any]:
     """Every settable field: the base document plus the optional tables with defaults."""
-    t = _copy(dict(base))
+    t: dict[str, Any] = _copy(dict(base))
     t.setdefault("true_leg", _copy(t["leg"]))
     for leg in ("leg", "true_leg"):
         t[leg].setdefault("scale", {"mass": 1.0, "length": 1.0, "inertia": 1.0})
@@ -838,7 +838,7 @@ class Study:
 
     def run_doc(self, values: Mapping[str, Value]) -> dict[str, Any]:
         """The scenario document of a run with factor columns `values`."""
-        doc = _copy(self._doc)
+        doc: dict[str, Any] = _copy(self._doc)
         fields = [k for k in values if k != "replicate"]
         self._set(doc, fields, [values[k] for k in fields])
         return doc
@@ -855,7 +855,7 @@ class Study:
     def default_out(self) -> Path:
         """Beside the study file, named after the study (``./NAME`` without a file)."""
         parent = self.path.parent if self.path is not None else Path()
-        return parent / self.name
+        return parent / str(self.name)
 
 
 def _fields_of(entry: Any) -> str:
