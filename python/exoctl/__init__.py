@@ -42,6 +42,7 @@ from exoctl.scenario import (
     Scenario,
 )
 from exoctl.simulation import job_for, simulate, simulate_batch
+from exoctl.study import Study, run_study
 
 __all__ = [
     "ConfigError",
@@ -60,6 +61,7 @@ __all__ = [
     "ReferenceSpec",
     "Result",
     "Scenario",
+    "Study",
     "__version__",
     "controller_defaults",
     "controller_params",
@@ -67,6 +69,7 @@ __all__ = [
     "metrics",
     "plants",
     "reference",
+    "run_study",
     "simulate",
     "simulate_batch",
 ]

@@ -73,6 +73,7 @@ from exoctl._io import OutputSet, atomic_write
 from exoctl.reference import SIDES, UNITS, FitReport, check_plausible, fit_cycle_report
 from exoctl.scenario import CONTROLLERS, PLANTS, ReferenceSpec, Scenario
 from exoctl.simulation import SERIES, Result, simulate
+from exoctl.study import cli as _study
 
 __all__ = ["main", "write_outputs", "write_timeseries"]
 
@@ -187,6 +188,7 @@ def _parser() -> argparse.ArgumentParser:
 
     _bench.add_subparser(sub)
     _parameters.add_subparser(sub)
+    _study.add_subparser(sub)
     return parser
 
 
@@ -643,6 +645,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         "ref": _cmd_ref,
         "bench": _bench.command,
         "params": _parameters.command,
+        "study": _study.command,
     }
     command = commands[args.command]
     try:

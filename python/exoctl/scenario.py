@@ -202,7 +202,7 @@ class LegScale:
 @dataclass(frozen=True)
 class LegSpec:
     """How to build an :class:`exoctl.LegParams`: Winter's table or explicit parameters,
-    then exoskeleton links, then a scale.
+    then a scale, then exoskeleton links.
 
     Give either `body_mass` and `height` (Winter's anthropometric table; both default to
     the paper's subject, 72.6 kg and 1.814 m) or `params`, not both.
@@ -218,7 +218,9 @@ class LegSpec:
     exo : ExoLinks or None
         Exoskeleton links added to the segments; ``None`` for the bare leg.
     scale : LegScale or None
-        Factors applied last; ``None`` for none.
+        Factors on the segments' masses, lengths and inertias, applied before the
+        exoskeleton links (the subject differs, the exoskeleton does not); ``None``:
+        none.
 
     Raises
     ------
@@ -239,6 +241,9 @@ class LegSpec:
                 raise config_error(
                     f"LegSpec.{name} must be a {cls.__name__}, got {type(value).__name__}"
                 )
+        if self.scale == LegScale():
+            # The identity is no scale: one spelling, so equal legs compare (and hash) equal.
+            object.__setattr__(self, "scale", None)
         if self.params is not None:
             if self.body_mass is not None or self.height is not None:
                 raise config_error(
@@ -270,10 +275,11 @@ class LegSpec:
             else:
                 assert self.body_mass is not None and self.height is not None
                 leg = LegParams.winter(self.body_mass, self.height)
-            if self.exo is not None:
-                leg = leg.with_exo(**to_table(self.exo))
+            # The subject is scaled, not the exoskeleton: links are added afterwards.
             if self.scale is not None:
                 leg = leg.scaled(**to_table(self.scale))
+            if self.exo is not None:
+                leg = leg.with_exo(**to_table(self.exo))
         except _core.ConfigError as exc:
             raise prefixed("LegSpec:", exc) from None
         return leg
