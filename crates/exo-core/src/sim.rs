@@ -868,6 +868,7 @@ where
 #[cfg(test)]
 mod tests {
     use super::*;
+    use alloc::vec;
 
     #[test]
     fn into_series_keeps_recorded_steps_dense() {
