@@ -1,11 +1,12 @@
 #!/usr/bin/env bash
-# Installs exoctl (editable, with its test extras) into the active Python and runs every
-# check and test: formatting, lints, the no_std build, Rust tests, Python lints, the
-# stub check and pytest. The README's test command and CI both run this script.
+# Installs exoctl (editable, with its test and docs extras) into the active Python and runs
+# every check and test: formatting, lints, the no_std build, Rust tests, Python lints, the
+# stub check, pytest and the docs build (warnings as errors). The README's test command and
+# CI both run this script.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
-python -m pip install --quiet --editable ".[test,opensim]"
+python -m pip install --quiet --editable ".[test,opensim,docs]"
 # The OpenSim tests must run here, not be skipped (tests/test_opensim.py).
 export EXOCTL_REQUIRE_OPENSIM=1
 
@@ -20,3 +21,4 @@ ruff check python tests scripts
 ruff format --check python tests scripts
 python -m mypy.stubtest exoctl._core
 python -m pytest
+bash scripts/build_docs.sh

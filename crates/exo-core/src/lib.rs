@@ -36,7 +36,7 @@
 //! # Ok::<(), exo_core::Error>(())
 //! ```
 #![cfg_attr(not(feature = "std"), no_std)]
-#![warn(missing_docs)]
+#![deny(missing_docs)]
 
 extern crate alloc;
 
