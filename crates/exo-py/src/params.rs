@@ -14,6 +14,7 @@ use exo_core::prelude::*;
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyFloat, PyList, PyString};
 
+use crate::convert::{Count, Real, describe, reals};
 use crate::errors::{PyExoError, config_error};
 
 /// A mutable reference to one parameter field, typed by how Python spells it.
@@ -307,24 +308,36 @@ pub fn controller_params<'py>(py: Python<'py>, name: &str) -> PyResult<Bound<'py
 }
 
 fn extract_per_joint(py: Python<'_>, key: &str, v: &Bound<'_, PyAny>) -> PyResult<[f64; 2]> {
-    if let Ok(x) = v.extract::<f64>() {
-        return Ok([x, x]);
+    if let Ok(x) = v.extract::<Real>() {
+        return Ok([x.0, x.0]);
     }
-    v.extract::<[f64; 2]>().map_err(|_| {
+    reals::<2>(py, key, v).map_err(|_| {
         config_error(
             py,
-            format!("parameter `{key}` must be a number or a pair [hip, knee] of numbers, got {v}"),
+            format!(
+                "parameter `{key}` must be a number or a pair [hip, knee] of numbers, got {}",
+                describe(&v.as_borrowed())
+            ),
         )
     })
 }
 
 fn set_field(py: Python<'_>, key: &str, field: Field<'_>, v: &Bound<'_, PyAny>) -> PyResult<()> {
-    let wrong = |what: &str| config_error(py, format!("parameter `{key}` must be {what}, got {v}"));
+    let wrong = |what: &str| {
+        config_error(
+            py,
+            format!(
+                "parameter `{key}` must be {what}, got {}",
+                describe(&v.as_borrowed())
+            ),
+        )
+    };
     match field {
-        Field::Scalar(slot) => *slot = v.extract::<f64>().map_err(|_| wrong("a number"))?,
+        // `Real` and `Count` refuse bools (`eps=True` is not 1.0) and complex numbers.
+        Field::Scalar(slot) => *slot = v.extract::<Real>().map_err(|_| wrong("a number"))?.0,
         Field::OddRatio(slot) => {
-            *slot = match v.extract::<f64>() {
-                Ok(x) => x,
+            *slot = match v.extract::<Real>() {
+                Ok(x) => x.0,
                 Err(_) => {
                     let text: String = v
                         .extract()
@@ -341,8 +354,10 @@ fn set_field(py: Python<'_>, key: &str, field: Field<'_>, v: &Bound<'_, PyAny>) 
         Field::Count(slot) => {
             // Reject floats like 100.5 instead of truncating them silently.
             *slot = v
-                .extract::<usize>()
-                .map_err(|_| wrong("a non-negative integer"))?
+                .extract::<Count>()
+                .ok()
+                .and_then(|c| usize::try_from(c.0).ok())
+                .ok_or_else(|| wrong("a non-negative integer"))?
         }
         Field::FtsmcLaw(slot) => {
             *slot = match v.extract::<String>().as_deref() {
