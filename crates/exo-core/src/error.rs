@@ -4,8 +4,9 @@ use core::fmt;
 
 /// Everything that can go wrong when building or running an exoctl system.
 ///
-/// Construction validates every number; the per-step functions cannot fail (they are
-/// real-time code), so a numerical fault surfaces in the runner as [`Error::Diverged`].
+/// Construction validates every number. A controller step refuses a non-finite sample
+/// with [`Error::NonFiniteInput`] and changes nothing (see `control::Controller`); any
+/// other numerical fault surfaces in the runner as [`Error::Diverged`].
 #[derive(Debug, Clone, PartialEq)]
 #[non_exhaustive]
 pub enum Error {
@@ -50,6 +51,28 @@ pub enum Error {
         /// Its time in seconds.
         t: f64,
     },
+    /// A controller step was given a non-finite sample (or one whose tracking error
+    /// overflows) and refused it, leaving the controller exactly as it was.
+    NonFiniteInput {
+        /// `"x"`, `"x_ref"` or `"x_ref_next"`; `"x_ref - x"` or `"x_ref_next - f(x)"` when
+        /// the components are finite but their difference overflows.
+        input: &'static str,
+        /// Component `0..4` of `[q_hip, q_knee, q̇_hip, q̇_knee]` (0..2 for a difference).
+        component: usize,
+        /// The offending value.
+        value: f64,
+    },
+    /// A saved controller state does not fit the controller it is restored into (another
+    /// controller, kernel, memory or format version, or a truncated or padded state).
+    InvalidState {
+        /// What does not fit.
+        what: &'static str,
+        /// Its value in the saved state.
+        found: u64,
+        /// This controller's value there: the one required (a layout tag, a size, the
+        /// format version) or, for a position, the bound it must stay below.
+        expected: u64,
+    },
     /// A joint left its allowed range: the run stopped safely (see `limits::JointRange`).
     JointLimit {
         /// Index of the first step whose state is outside the range.
@@ -90,6 +113,22 @@ impl fmt::Display for Error {
             Error::Interrupted { step, t } => {
                 write!(f, "run interrupted at step {step} (t = {t} s)")
             }
+            Error::NonFiniteInput {
+                input,
+                component,
+                value,
+            } => write!(
+                f,
+                "non-finite controller input `{input}[{component}]` = {value}: the sample was refused and the controller is unchanged"
+            ),
+            Error::InvalidState {
+                what,
+                found,
+                expected,
+            } => write!(
+                f,
+                "saved controller state does not fit this controller: {what} is {found} (this controller: {expected})"
+            ),
             Error::JointLimit { step, t, joint, q } => write!(
                 f,
                 "safe stop at step {step} (t = {t} s): {} angle {q:.4} rad is outside its allowed range",

@@ -20,6 +20,7 @@
 use alloc::boxed::Box;
 use alloc::vec;
 
+use crate::control::{StateReader, StateWriter, tag};
 use crate::error::{Error, check};
 use crate::math::powf;
 use crate::simd;
@@ -168,6 +169,38 @@ impl<const C: usize> GlOperator<C> {
         self.value
     }
 
+    /// Appends the history (ring position, value, one copy of each ring) to `w`.
+    pub fn save(&self, w: &mut StateWriter<'_>) {
+        let n = self.weights.len();
+        w.counter(tag::GL_EXACT);
+        w.index(self.memory());
+        w.index(self.head);
+        w.values(&self.value);
+        for c in 0..C {
+            w.values(&self.buf[2 * n * c..][..n]);
+        }
+    }
+
+    /// Reads back what [`GlOperator::save`] wrote, from an operator of the same memory.
+    ///
+    /// # Errors
+    /// [`Error::InvalidState`] or [`Error::InvalidParam`] if it does not fit; the
+    /// history may then be partly overwritten (`Snapshot::restore` resets it).
+    pub fn load(&mut self, r: &mut StateReader<'_>) -> Result<(), Error> {
+        let n = self.weights.len();
+        r.expect(tag::KERNEL, tag::GL_EXACT)?;
+        r.expect("GL memory (samples)", self.memory() as u64)?;
+        self.head = r.index("GL ring head (must be below)", n)?;
+        self.value = r.array()?;
+        for c in 0..C {
+            let ring = &mut self.buf[2 * n * c..][..2 * n];
+            let saved = r.values(n)?;
+            ring[..n].copy_from_slice(saved);
+            ring[n..].copy_from_slice(saved);
+        }
+        Ok(())
+    }
+
     /// Writes `x` at the head of every channel's ring, in both copies.
     #[inline]
     fn write_head(&mut self, x: [f64; C]) {
@@ -301,6 +334,25 @@ impl<const C: usize> Fractional<C> {
         match self {
             Self::Exact(op) => op.reset(),
             Self::Soe(op) => op.reset(),
+        }
+    }
+
+    /// See [`GlOperator::save`] and [`SoeOperator::save`].
+    pub fn save(&self, w: &mut StateWriter<'_>) {
+        match self {
+            Self::Exact(op) => op.save(w),
+            Self::Soe(op) => op.save(w),
+        }
+    }
+
+    /// See [`GlOperator::load`] and [`SoeOperator::load`].
+    ///
+    /// # Errors
+    /// As those.
+    pub fn load(&mut self, r: &mut StateReader<'_>) -> Result<(), Error> {
+        match self {
+            Self::Exact(op) => op.load(r),
+            Self::Soe(op) => op.load(r),
         }
     }
 }

@@ -10,7 +10,7 @@
 
 use nalgebra::Vector2;
 
-use crate::control::{ControlOutput, Controller};
+use crate::control::{ControlOutput, Controller, Snapshot, StateReader, StateWriter, tag};
 use crate::error::{Error, check};
 use crate::leg::State;
 
@@ -118,20 +118,43 @@ impl<C: Controller> Limited<C> {
 }
 
 impl<C: Controller> Controller for Limited<C> {
-    fn step(&mut self, x: &State, x_ref: &State, x_ref_next: &State) -> ControlOutput {
-        let out = self.inner.step(x, x_ref, x_ref_next);
+    /// A sample the inner controller refuses leaves the previous torque as it was.
+    fn try_step(
+        &mut self,
+        x: &State,
+        x_ref: &State,
+        x_ref_next: &State,
+    ) -> Result<ControlOutput, Error> {
+        let out = self.inner.try_step(x, x_ref, x_ref_next)?;
         let tau = self.limits.apply(&out.tau, &self.previous, self.dt);
-        // A NaN demand stays NaN through `clamp`, so the runner still sees the fault;
-        // keep the last finite torque as the rate reference.
+        // A NaN demand (from finite input) stays NaN through `clamp`, so the runner still
+        // sees the fault; keep the last finite torque as the rate reference.
         if tau.iter().all(|v| v.is_finite()) {
             self.previous = tau;
         }
-        ControlOutput { tau, s: out.s }
+        Ok(ControlOutput { tau, s: out.s })
     }
 
     fn reset(&mut self) {
         self.inner.reset();
         self.previous = Vector2::zeros();
+    }
+}
+
+/// The previous torque, then the inner controller's state.
+impl<C: Snapshot> Snapshot for Limited<C> {
+    fn save(&self, w: &mut StateWriter<'_>) {
+        w.counter(tag::LIMITED);
+        w.values(self.previous.as_slice());
+        self.inner.save(w);
+    }
+
+    fn load(&mut self, r: &mut StateReader<'_>) -> Result<(), Error> {
+        r.expect(tag::CONTROLLER, tag::LIMITED)?;
+        let previous = Vector2::from(r.array::<2>()?);
+        self.inner.load(r)?;
+        self.previous = previous;
+        Ok(())
     }
 }
 

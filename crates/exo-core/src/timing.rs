@@ -40,11 +40,17 @@ impl<'a, C: Controller> Timed<'a, C> {
     }
 }
 
+/// A refused sample is timed like any other step and leaves the inner controller as it was.
 impl<C: Controller> Controller for Timed<'_, C> {
     #[inline]
-    fn step(&mut self, x: &State, x_ref: &State, x_ref_next: &State) -> ControlOutput {
+    fn try_step(
+        &mut self,
+        x: &State,
+        x_ref: &State,
+        x_ref_next: &State,
+    ) -> Result<ControlOutput, Error> {
         let start = Instant::now();
-        let out = self.inner.step(x, x_ref, x_ref_next);
+        let out = self.inner.try_step(x, x_ref, x_ref_next);
         let lap = start.elapsed();
         if let Some(slot) = self.laps.get_mut(self.next) {
             *slot = u64::try_from(lap.as_nanos()).unwrap_or(u64::MAX);

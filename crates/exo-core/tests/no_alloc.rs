@@ -142,13 +142,50 @@ fn timed_steps_do_not_allocate() {
         .build(leg, PAPER_DT)
         .unwrap();
     let mut ctrl = exo_core::timing::Timed::new(inner, &mut laps);
+    let nan = State::from_array([f64::NAN; 4]);
     let before = allocations();
-    for k in 0..STEPS {
+    for k in 0..STEPS / 2 {
         let i = k % 1000;
         std::hint::black_box(ctrl.step(&reference[i], &reference[i], &reference[i + 1]));
+        // A refused sample is timed too.
+        std::hint::black_box(
+            ctrl.try_step(&nan, &reference[i], &reference[i + 1])
+                .is_err(),
+        );
     }
     assert_eq!(allocations() - before, 0);
     assert_eq!(ctrl.recorded(), STEPS);
+}
+
+#[test]
+fn refused_samples_do_not_allocate() {
+    // The refusal path (`try_step`'s error, `step`'s all-NaN output) through `Limited`,
+    // alternating with good samples, for every controller and both kernels.
+    let leg = LegParams::paper_subject();
+    let reference = common::gait_reference(1000, PAPER_DT);
+    let soe = ControllerConfig::Afoftsmc(AfoftsmcParams {
+        memory: 3000,
+        fractional_kernel: FractionalKernel::Soe,
+        ..Default::default()
+    });
+    let mut configs = common::paper_controllers();
+    configs.push(soe);
+    for cfg in configs {
+        let inner = cfg.build(leg, PAPER_DT).unwrap();
+        let mut ctrl = Limited::new(inner, ActuatorLimits::EXOSKELETON, PAPER_DT).unwrap();
+        let before = allocations();
+        for k in 0..STEPS / 10 {
+            let i = k % 1000;
+            let mut bad = reference[i].to_array();
+            bad[k % 4] = if k % 2 == 0 { f64::NAN } else { f64::INFINITY };
+            let bad = State::from_array(bad);
+            let refused = ctrl.try_step(&bad, &reference[i], &reference[i + 1]);
+            std::hint::black_box(refused.is_err());
+            std::hint::black_box(ctrl.step(&reference[i], &bad, &reference[i + 1]));
+            std::hint::black_box(ctrl.step(&reference[i], &reference[i], &reference[i + 1]));
+        }
+        assert_eq!(allocations() - before, 0, "{}", cfg.name());
+    }
 }
 
 #[test]

@@ -14,7 +14,10 @@
 
 use nalgebra::Vector2;
 
-use super::{ControlOutput, Controller, positive2, reaching_rate2, scale, torque_for};
+use super::{
+    ControlOutput, Controller, Snapshot, StateReader, StateWriter, check_difference, check_inputs,
+    positive2, reaching_rate2, scale, tag, torque_for,
+};
 use crate::discrete::DiscreteModel;
 use crate::error::{Error, check};
 use crate::fractional::{Fractional, FractionalKernel, MAX_MEMORY};
@@ -194,8 +197,25 @@ impl Afoftsmc {
 }
 
 impl Controller for Afoftsmc {
-    fn step(&mut self, x: &State, x_ref: &State, x_ref_next: &State) -> ControlOutput {
+    fn try_step(
+        &mut self,
+        x: &State,
+        x_ref: &State,
+        x_ref_next: &State,
+    ) -> Result<ControlOutput, Error> {
+        check_inputs(x, x_ref, x_ref_next)?;
         let e1 = x_ref.q - x.q;
+        let a = self.model.affine(x);
+        // Everything that enters the memory is checked before the memory changes.
+        check_difference("x_ref - x", &e1)?;
+        let e1_next = match self.p.fractional_at {
+            FractionalAt::Current => None,
+            FractionalAt::Next => {
+                let e = x_ref_next.q - a.f.q;
+                check_difference("x_ref_next - f(x)", &e)?;
+                Some(e)
+            }
+        };
         let phi = self.terminal(&e1);
         let d_now = if self.predicted {
             self.gl.replace_latest(phi)
@@ -205,24 +225,46 @@ impl Controller for Afoftsmc {
         let s =
             scale(&self.p.c1, &e1) + (x_ref.qd - x.qd) + scale(&self.p.c2, &Vector2::from(d_now));
         let desired = self.reaching_law(&s);
-        let a = self.model.affine(x);
-        let d_used = match self.p.fractional_at {
-            FractionalAt::Current => d_now,
-            FractionalAt::Next => {
+        let d_used = match e1_next {
+            None => d_now,
+            Some(e) => {
                 self.predicted = true;
-                self.gl.push(self.terminal(&(x_ref_next.q - a.f.q)))
+                self.gl.push(self.terminal(&e))
             }
         };
         let target = desired - scale(&self.p.c2, &Vector2::from(d_used));
-        ControlOutput {
+        Ok(ControlOutput {
             tau: torque_for(&a, &self.p.c1, x_ref_next, &target),
             s,
-        }
+        })
     }
 
     fn reset(&mut self) {
         self.gl.reset();
         self.predicted = false;
+    }
+}
+
+/// The prediction flag and the fractional operator's memory. The adaptation (`P`, `Q`,
+/// `Φ` of eq. 19) is a function of the current `s` and holds no state.
+impl Snapshot for Afoftsmc {
+    fn save(&self, w: &mut StateWriter<'_>) {
+        w.counter(tag::AFOFTSMC);
+        w.counter(u64::from(self.predicted));
+        self.gl.save(w);
+    }
+
+    fn load(&mut self, r: &mut StateReader<'_>) -> Result<(), Error> {
+        r.expect(tag::CONTROLLER, tag::AFOFTSMC)?;
+        // With the fractional term at k there is never a pending prediction.
+        let flags = match self.p.fractional_at {
+            FractionalAt::Next => 2,
+            FractionalAt::Current => 1,
+        };
+        let predicted = r.index("AFOFTSMC prediction flag", flags)? == 1;
+        self.gl.load(r)?;
+        self.predicted = predicted;
+        Ok(())
     }
 }
 

@@ -4,8 +4,8 @@
 //! `s_c(k+1) = (1 − q_c T) s_c(k) − ε_c T sgn(s_c(k))`.
 
 use super::{
-    ControlOutput, Controller, gao_reaching_law, non_negative2, positive2, reaching_rate2, scale,
-    torque_for,
+    ControlOutput, Controller, Snapshot, StateReader, StateWriter, check_inputs, gao_reaching_law,
+    non_negative2, positive2, reaching_rate2, scale, torque_for,
 };
 use crate::discrete::DiscreteModel;
 use crate::error::Error;
@@ -67,16 +67,33 @@ impl Csmc {
 }
 
 impl Controller for Csmc {
-    fn step(&mut self, x: &State, x_ref: &State, x_ref_next: &State) -> ControlOutput {
+    fn try_step(
+        &mut self,
+        x: &State,
+        x_ref: &State,
+        x_ref_next: &State,
+    ) -> Result<ControlOutput, Error> {
+        check_inputs(x, x_ref, x_ref_next)?;
         let t = self.model.dt();
         let s = scale(&self.p.c, &(x_ref.q - x.q)) + (x_ref.qd - x.qd);
         let desired = gao_reaching_law(&s, &self.p.q_c, &self.p.eps, t);
         let a = self.model.affine(x);
-        ControlOutput {
+        Ok(ControlOutput {
             tau: torque_for(&a, &self.p.c, x_ref_next, &desired),
             s,
-        }
+        })
     }
 
     fn reset(&mut self) {}
+}
+
+/// No state beyond the tag: the law is a function of the current sample.
+impl Snapshot for Csmc {
+    fn save(&self, w: &mut StateWriter<'_>) {
+        w.counter(super::tag::CSMC);
+    }
+
+    fn load(&mut self, r: &mut StateReader<'_>) -> Result<(), Error> {
+        r.expect(super::tag::CONTROLLER, super::tag::CSMC)
+    }
 }

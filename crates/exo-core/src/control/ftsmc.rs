@@ -13,8 +13,8 @@
 use nalgebra::Vector2;
 
 use super::{
-    ControlOutput, Controller, gao_reaching_law, non_negative2, positive2, reaching_rate2, scale,
-    torque_for,
+    ControlOutput, Controller, Snapshot, StateReader, StateWriter, check_inputs, gao_reaching_law,
+    non_negative2, positive2, reaching_rate2, scale, torque_for,
 };
 use crate::discrete::DiscreteModel;
 use crate::error::{Error, check};
@@ -104,7 +104,13 @@ impl Ftsmc {
 }
 
 impl Controller for Ftsmc {
-    fn step(&mut self, x: &State, x_ref: &State, x_ref_next: &State) -> ControlOutput {
+    fn try_step(
+        &mut self,
+        x: &State,
+        x_ref: &State,
+        x_ref_next: &State,
+    ) -> Result<ControlOutput, Error> {
+        check_inputs(x, x_ref, x_ref_next)?;
         let t = self.model.dt();
         let e = x_ref.q - x.q;
         let s = scale(&self.p.c1, &e) + (x_ref.qd - x.qd) + self.terminal(&e);
@@ -119,11 +125,22 @@ impl Controller for Ftsmc {
                 )
             }
         };
-        ControlOutput {
+        Ok(ControlOutput {
             tau: torque_for(&a, &self.p.c1, x_ref_next, &target),
             s,
-        }
+        })
     }
 
     fn reset(&mut self) {}
+}
+
+/// No state beyond the tag: the law is a function of the current sample.
+impl Snapshot for Ftsmc {
+    fn save(&self, w: &mut StateWriter<'_>) {
+        w.counter(super::tag::FTSMC);
+    }
+
+    fn load(&mut self, r: &mut StateReader<'_>) -> Result<(), Error> {
+        r.expect(super::tag::CONTROLLER, super::tag::FTSMC)
+    }
 }

@@ -9,10 +9,13 @@
 mod afoftsmc;
 mod csmc;
 mod ftsmc;
+mod state;
 
 pub use afoftsmc::{Afoftsmc, AfoftsmcParams, FractionalAt};
 pub use csmc::{Csmc, CsmcParams};
 pub use ftsmc::{Ftsmc, FtsmcLaw, FtsmcParams};
+pub(crate) use state::tag;
+pub use state::{ControllerState, STATE_VERSION, Snapshot, StateReader, StateWriter};
 
 use nalgebra::Vector2;
 
@@ -29,16 +32,104 @@ pub struct ControlOutput {
     pub s: Vector2<f64>,
 }
 
+impl ControlOutput {
+    /// What [`Controller::step`] returns for a refused sample: every number NaN.
+    pub const REFUSED: Self = Self {
+        tau: Vector2::new(f64::NAN, f64::NAN),
+        s: Vector2::new(f64::NAN, f64::NAN),
+    };
+}
+
 /// A discrete-time gait-tracking controller.
+///
+/// # Non-finite samples
+///
+/// A sensor glitch must not poison a controller with memory. A step **refuses** its sample
+/// when any component of `x`, `x_ref` or `x_ref_next` is NaN or infinite (AFOFTSMC also
+/// when finite components are so large, ~10³⁰⁸, that the tracking error it would store
+/// overflows). A refused sample changes nothing: fractional memory, SOE states, the
+/// pending prediction and a [`Limited`](crate::limits::Limited) wrapper's previous torque
+/// are exactly as before the call, so the next good sample gives bit for bit the output
+/// it would have given had the bad one never arrived.
+///
+/// - [`Controller::try_step`] reports the refusal as [`Error::NonFiniteInput`] (which
+///   input, which component, the value), without allocating. Firmware should call it and
+///   choose its own fallback on `Err` (hold the last torque, ramp down, stop).
+/// - [`Controller::step`] returns [`ControlOutput::REFUSED`] (all NaN) instead, so a loop
+///   that checks the output for finiteness (as the runner does) still sees the fault.
+///
+/// Neither allocates, blocks or panics. A finite sample can still give a non-finite
+/// torque (e.g. an overflowing gain); callers check the output.
 pub trait Controller {
     /// One control update at step k from the measured state `x(k)`, the reference
     /// `x_d(k)` and the reference one step ahead `x_d(k+1)`.
     ///
-    /// Must not allocate, block or panic; a numerical fault shows as non-finite output.
-    fn step(&mut self, x: &State, x_ref: &State, x_ref_next: &State) -> ControlOutput;
+    /// # Errors
+    /// [`Error::NonFiniteInput`] for a refused sample (see the trait docs); the
+    /// controller is then unchanged.
+    fn try_step(
+        &mut self,
+        x: &State,
+        x_ref: &State,
+        x_ref_next: &State,
+    ) -> Result<ControlOutput, Error>;
+
+    /// [`Controller::try_step`] with a refused sample shown as [`ControlOutput::REFUSED`].
+    #[inline]
+    fn step(&mut self, x: &State, x_ref: &State, x_ref_next: &State) -> ControlOutput {
+        self.try_step(x, x_ref, x_ref_next)
+            .unwrap_or(ControlOutput::REFUSED)
+    }
 
     /// Forgets all internal history (fractional memory, predictions).
     fn reset(&mut self);
+}
+
+/// `Ok` when every component of the three states is finite, else the first that is not.
+#[inline]
+pub(crate) fn check_inputs(x: &State, x_ref: &State, x_ref_next: &State) -> Result<(), Error> {
+    if x.is_finite() && x_ref.is_finite() && x_ref_next.is_finite() {
+        Ok(())
+    } else {
+        Err(first_non_finite(x, x_ref, x_ref_next))
+    }
+}
+
+#[cold]
+fn first_non_finite(x: &State, x_ref: &State, x_ref_next: &State) -> Error {
+    for (input, state) in [("x", x), ("x_ref", x_ref), ("x_ref_next", x_ref_next)] {
+        if let Some((component, &value)) = state
+            .to_array()
+            .iter()
+            .enumerate()
+            .find(|(_, v)| !v.is_finite())
+        {
+            return Error::NonFiniteInput {
+                input,
+                component,
+                value,
+            };
+        }
+    }
+    // Only reached if the caller's check was wrong; report something rather than panic.
+    Error::NonFiniteInput {
+        input: "x",
+        component: 0,
+        value: f64::NAN,
+    }
+}
+
+/// `Ok` when both joints of a difference the controller is about to store are finite.
+#[inline]
+pub(crate) fn check_difference(input: &'static str, v: &Vector2<f64>) -> Result<(), Error> {
+    match v.iter().position(|x| !x.is_finite()) {
+        None => Ok(()),
+        Some(component) => Err(Error::NonFiniteInput {
+            input,
+            component,
+            value: v[component],
+        }),
+    }
 }
 
 /// The torque that makes the nominal model's linear surface `C e(k+1)` equal `target`.
@@ -150,11 +241,16 @@ pub enum AnyController {
 
 impl Controller for AnyController {
     #[inline]
-    fn step(&mut self, x: &State, x_ref: &State, x_ref_next: &State) -> ControlOutput {
+    fn try_step(
+        &mut self,
+        x: &State,
+        x_ref: &State,
+        x_ref_next: &State,
+    ) -> Result<ControlOutput, Error> {
         match self {
-            Self::Csmc(c) => c.step(x, x_ref, x_ref_next),
-            Self::Ftsmc(c) => c.step(x, x_ref, x_ref_next),
-            Self::Afoftsmc(c) => c.step(x, x_ref, x_ref_next),
+            Self::Csmc(c) => c.try_step(x, x_ref, x_ref_next),
+            Self::Ftsmc(c) => c.try_step(x, x_ref, x_ref_next),
+            Self::Afoftsmc(c) => c.try_step(x, x_ref, x_ref_next),
         }
     }
 
@@ -163,6 +259,24 @@ impl Controller for AnyController {
             Self::Csmc(c) => c.reset(),
             Self::Ftsmc(c) => c.reset(),
             Self::Afoftsmc(c) => c.reset(),
+        }
+    }
+}
+
+impl Snapshot for AnyController {
+    fn save(&self, w: &mut StateWriter<'_>) {
+        match self {
+            Self::Csmc(c) => c.save(w),
+            Self::Ftsmc(c) => c.save(w),
+            Self::Afoftsmc(c) => c.save(w),
+        }
+    }
+
+    fn load(&mut self, r: &mut StateReader<'_>) -> Result<(), Error> {
+        match self {
+            Self::Csmc(c) => c.load(r),
+            Self::Ftsmc(c) => c.load(r),
+            Self::Afoftsmc(c) => c.load(r),
         }
     }
 }

@@ -67,6 +67,7 @@ use alloc::vec;
 use alloc::vec::Vec;
 
 use super::{MAX_MEMORY, dot, gl_weights};
+use crate::control::{StateReader, StateWriter, tag};
 use crate::error::{Error, check};
 use crate::math::{exp, exp_m1, powf, sin_pi};
 use crate::simd::{self, LANES, SoeCoefficients, SoeInput};
@@ -250,6 +251,21 @@ impl<const C: usize> States<C> {
     fn clear(&mut self) {
         self.exp.fill(0.0);
         self.moments = [[0.0; DEGREE + 1]; C];
+    }
+
+    fn save(&self, w: &mut StateWriter<'_>) {
+        w.values(&self.exp);
+        for m in &self.moments {
+            w.values(m);
+        }
+    }
+
+    fn load(&mut self, r: &mut StateReader<'_>) -> Result<(), Error> {
+        self.exp.copy_from_slice(r.values(self.exp.len())?);
+        for m in &mut self.moments {
+            *m = r.array()?;
+        }
+        Ok(())
     }
 }
 
@@ -457,6 +473,58 @@ impl<const C: usize> SoeOperator<C> {
         self.fifo_pos = 0;
         self.epoch = 0;
         self.value = [0.0; C];
+    }
+
+    /// Appends the history (positions, value, the window ring, the FIFO, both copies of
+    /// the running sums) to `w`, with the layout it needs: memory, window, the order λ the
+    /// exponentials were fitted for and their padded number.
+    pub fn save(&self, w: &mut StateWriter<'_>) {
+        let n0 = self.window_weights.len();
+        w.counter(tag::GL_SOE);
+        w.index(self.memory);
+        w.index(n0);
+        w.counter(self.lambda.to_bits());
+        w.index(self.coef.rate.len());
+        w.index(self.head);
+        w.index(self.fifo_pos);
+        w.index(self.epoch);
+        w.values(&self.value);
+        for c in 0..C {
+            w.values(&self.ring[2 * n0 * c..][..n0]);
+        }
+        w.values(&self.fifo);
+        self.main.save(w);
+        self.shadow.save(w);
+    }
+
+    /// Reads back what [`SoeOperator::save`] wrote, from an operator of the same order,
+    /// memory and window.
+    ///
+    /// # Errors
+    /// [`Error::InvalidState`] or [`Error::InvalidParam`] if it does not fit; the
+    /// history may then be partly overwritten (`Snapshot::restore` resets it).
+    pub fn load(&mut self, r: &mut StateReader<'_>) -> Result<(), Error> {
+        let n0 = self.window_weights.len();
+        // The FIFO's length E; positions in it stay below max(E, 1) (0 when it is empty).
+        let e = (self.fifo.len() / C).max(1);
+        r.expect(tag::KERNEL, tag::GL_SOE)?;
+        r.expect("SOE memory (samples)", self.memory as u64)?;
+        r.expect("SOE exact window (samples)", n0 as u64)?;
+        r.expect("SOE order lambda (f64 bits)", self.lambda.to_bits())?;
+        r.expect("SOE exponentials (padded)", self.coef.rate.len() as u64)?;
+        self.head = r.index("SOE ring head (must be below)", n0)?;
+        self.fifo_pos = r.index("SOE FIFO position (must be below)", e)?;
+        self.epoch = r.index("SOE shadow epoch (must be below)", e)?;
+        self.value = r.array()?;
+        for c in 0..C {
+            let ring = &mut self.ring[2 * n0 * c..][..2 * n0];
+            let saved = r.values(n0)?;
+            ring[..n0].copy_from_slice(saved);
+            ring[n0..].copy_from_slice(saved);
+        }
+        self.fifo.copy_from_slice(r.values(self.fifo.len())?);
+        self.main.load(r)?;
+        self.shadow.load(r)
     }
 
     /// Appends sample `x` (time step k) and returns `D^λ f(k)`. O(n₀ + M), no allocation.
