@@ -25,6 +25,7 @@ from exoctl._core import (
     ExoError,
     JointLimitError,
     Leg,
+    NonFiniteInputError,
     __version__,
     controller_defaults,
 )
@@ -52,6 +53,7 @@ __all__ = [
     "LegParams",
     "LegSpec",
     "LimitsSpec",
+    "NonFiniteInputError",
     "Params",
     "ReferenceSpec",
     "Result",

@@ -17,6 +17,7 @@ __all__ = [
     "ExoError",
     "JointLimitError",
     "Leg",
+    "NonFiniteInputError",
     "__version__",
     "batch_threads",
     "check_controller",
@@ -47,6 +48,14 @@ class DivergenceError(ExoError):
     step: int
     t: float
     partial: dict[str, _Array]
+
+class NonFiniteInputError(ExoError, ValueError):
+    """``Controller.step`` refused a sample with a NaN or infinite component; the
+    controller is unchanged."""
+
+    input: str
+    component: int
+    value: float
 
 class JointLimitError(ExoError):
     """A joint left its allowed range: the run stopped safely."""
@@ -84,6 +93,7 @@ class Leg:
         shank_com: float = 0.0,
         shank_inertia: float = 0.0,
     ) -> Leg: ...
+    def __reduce__(self) -> tuple[type[Leg], tuple[float, ...]]: ...
     @property
     def m1(self) -> float: ...
     @property
@@ -122,8 +132,23 @@ class Controller:
     ) -> Controller: ...
     def step(
         self, x: Sequence[float], x_ref: Sequence[float], x_ref_next: Sequence[float]
-    ) -> tuple[tuple[float, float], tuple[float, float]]: ...
+    ) -> tuple[tuple[float, float], tuple[float, float]]:
+        """One control update; a non-finite sample raises `NonFiniteInputError` and
+        changes nothing."""
     def reset(self) -> None: ...
+    def __copy__(self) -> Controller: ...
+    def __deepcopy__(self, memo: Any, /) -> Controller: ...
+    def __getstate__(self) -> tuple[int, list[int], bytes]:
+        """The internal state: ``(version, counters, values as little-endian f64 bytes)``."""
+    def __setstate__(self, state: tuple[int, list[int], bytes], /) -> None:
+        """Restores a `__getstate__` state; one that does not fit raises `ConfigError`."""
+    def __reduce__(
+        self,
+    ) -> tuple[
+        type[Controller],
+        tuple[str, dict[str, _ParamValue], Leg, float],
+        tuple[int, list[int], bytes],
+    ]: ...
     @property
     def name(self) -> str: ...
     @property

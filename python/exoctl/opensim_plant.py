@@ -692,7 +692,11 @@ class OpenSimPlant:
             # overflow needs values near 1e308, a divergence anyway).
             if not isfinite(x[0] + x[1] + x[2] + x[3]):
                 raise self._diverged(k, xs, us, ss, reference, disturbance, "state")
-            u, s = step(x, reference[k], reference[k + 1])
+            try:
+                u, s = step(x, reference[k], reference[k + 1])
+            except _core.NonFiniteInputError as exc:
+                # The state was checked above, so the reference is not finite.
+                raise self._diverged(k, xs, us, ss, reference, disturbance, str(exc)) from None
             if not isfinite(u[0] + u[1] + s[0] + s[1]):
                 raise self._diverged(k, xs, us, ss, reference, disturbance, "torque")
             xs.append(x)

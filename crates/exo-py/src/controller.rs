@@ -1,24 +1,72 @@
 //! `Controller`: one control update per call, for loops that live outside exoctl
 //! (OpenSim co-simulation, hardware, other simulators).
 
+use exo_core::control::{ControllerState, Snapshot};
 use exo_core::prelude::*;
 use pyo3::prelude::*;
-use pyo3::types::PyDict;
+use pyo3::types::{PyBytes, PyDict, PyTuple, PyType};
 
-use crate::errors::PyExoError;
+use crate::errors::{PyExoError, config_error};
 use crate::leg::PyLeg;
 use crate::params::{config_from_dict, config_to_dict};
 
 type Pair = (f64, f64);
 
+/// `__getstate__`'s value: `(format version, counters, values as little-endian f64 bytes)`.
+type PyState<'py> = (u32, Vec<u64>, Bound<'py, PyBytes>);
+
 /// A discrete sliding-mode controller stepped from Python.
 #[pyclass(name = "Controller", module = "exoctl._core")]
+#[derive(Clone)]
 pub struct PyController {
     name: String,
     dt: f64,
     leg: PyLeg,
     config: ControllerConfig,
     inner: AnyController,
+}
+
+/// `state` as `__getstate__` wrote it, or a `ConfigError` saying what is wrong.
+fn state_from_py(py: Python<'_>, state: &Bound<'_, PyAny>) -> PyResult<ControllerState> {
+    let bad = |what: &str| {
+        config_error(
+            py,
+            format!(
+                "invalid Controller state: {what}; expected the tuple (version, counters, values bytes) that __getstate__ returns"
+            ),
+        )
+    };
+    let (version, counters, values): (u32, Vec<u64>, Vec<u8>) = state
+        .cast::<PyTuple>()
+        .map_err(|_| bad("not a tuple"))
+        .and_then(|t| {
+            if t.len() == 3 {
+                Ok(t)
+            } else {
+                Err(bad(&format!("a tuple of {} items", t.len())))
+            }
+        })?
+        .extract()
+        .map_err(|_| bad("wrong item types"))?;
+    if values.len() % 8 != 0 {
+        return Err(bad(&format!(
+            "{} value bytes, not a whole number of f64",
+            values.len()
+        )));
+    }
+    let values = values
+        .chunks_exact(8)
+        .map(|b| {
+            let mut word = [0u8; 8];
+            word.copy_from_slice(b);
+            f64::from_le_bytes(word)
+        })
+        .collect();
+    Ok(ControllerState {
+        version,
+        counters,
+        values,
+    })
 }
 
 #[pymethods]
@@ -47,14 +95,21 @@ impl PyController {
     /// One control update from the measured state `x = [q1, q2, q̇1, q̇2]`, the reference
     /// now and one step ahead; returns `((τ_hip, τ_knee), (s_hip, s_knee))`.
     ///
-    /// Never raises for finite input; non-finite input gives non-finite output.
-    fn step(&mut self, x: [f64; 4], x_ref: [f64; 4], x_ref_next: [f64; 4]) -> (Pair, Pair) {
-        let out = self.inner.step(
+    /// A sample with a NaN or infinite component raises `NonFiniteInputError` and leaves
+    /// the controller exactly as it was: the next call gives what it would have given
+    /// had the bad sample never been passed.
+    fn step(
+        &mut self,
+        x: [f64; 4],
+        x_ref: [f64; 4],
+        x_ref_next: [f64; 4],
+    ) -> Result<(Pair, Pair), PyExoError> {
+        let out = self.inner.try_step(
             &State::from_array(x),
             &State::from_array(x_ref),
             &State::from_array(x_ref_next),
-        );
-        ((out.tau.x, out.tau.y), (out.s.x, out.s.y))
+        )?;
+        Ok(((out.tau.x, out.tau.y), (out.s.x, out.s.y)))
     }
 
     /// Forgets the fractional memory and any prediction.
@@ -84,6 +139,53 @@ impl PyController {
     #[getter]
     fn params<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
         config_to_dict(py, &self.config)
+    }
+
+    /// An independent controller with the same parameters and internal state.
+    fn __copy__(&self) -> Self {
+        self.clone()
+    }
+
+    fn __deepcopy__(&self, _memo: &Bound<'_, PyAny>) -> Self {
+        self.clone()
+    }
+
+    /// The internal state (fractional memory, prediction): `(version, counters, values)`,
+    /// with the values as little-endian f64 bytes, exact to the bit.
+    fn __getstate__<'py>(&self, py: Python<'py>) -> PyState<'py> {
+        let s = self.inner.snapshot();
+        let bytes: Vec<u8> = s.values.iter().flat_map(|v| v.to_le_bytes()).collect();
+        (s.version, s.counters, PyBytes::new(py, &bytes))
+    }
+
+    /// Restores a state from `__getstate__` of a controller with the same parameters.
+    /// A state that does not fit raises `ConfigError` and resets the controller.
+    fn __setstate__(&mut self, py: Python<'_>, state: &Bound<'_, PyAny>) -> PyResult<()> {
+        let state = state_from_py(py, state)?;
+        Ok(self.inner.restore(&state).map_err(PyExoError)?)
+    }
+
+    /// Pickle support: rebuilt from name, parameters, leg and dt, then the state restored.
+    #[allow(clippy::type_complexity)]
+    fn __reduce__<'py>(
+        slf: &Bound<'py, Self>,
+    ) -> PyResult<(
+        Bound<'py, PyType>,
+        (String, Bound<'py, PyDict>, PyLeg, f64),
+        PyState<'py>,
+    )> {
+        let py = slf.py();
+        let this = slf.borrow();
+        Ok((
+            slf.get_type(),
+            (
+                this.name.clone(),
+                config_to_dict(py, &this.config)?,
+                this.leg,
+                this.dt,
+            ),
+            this.__getstate__(py),
+        ))
     }
 
     fn __repr__(&self) -> String {

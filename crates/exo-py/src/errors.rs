@@ -30,28 +30,56 @@ pyo3::create_exception!(
 );
 
 static CONFIG_ERROR: PyOnceLock<Py<PyType>> = PyOnceLock::new();
+static NON_FINITE_INPUT_ERROR: PyOnceLock<Py<PyType>> = PyOnceLock::new();
 
-/// The `ConfigError(ExoError, ValueError)` class, created once per interpreter.
+/// An exception class `name(ExoError, ValueError)` in `exoctl._core`, created once per
+/// interpreter in `cell`.
+fn value_error_type<'py>(
+    py: Python<'py>,
+    cell: &'static PyOnceLock<Py<PyType>>,
+    name: &str,
+    doc: &str,
+) -> PyResult<&'py Bound<'py, PyType>> {
+    cell.get_or_try_init(py, || {
+        let namespace = PyDict::new(py);
+        namespace.set_item("__module__", "exoctl._core")?;
+        namespace.set_item("__doc__", doc)?;
+        let bases = PyTuple::new(
+            py,
+            [
+                py.get_type::<ExoError>().into_any(),
+                py.get_type::<PyValueError>().into_any(),
+            ],
+        )?;
+        let ty = py
+            .get_type::<PyType>()
+            .call1((name, bases, namespace))?
+            .cast_into::<PyType>()?;
+        Ok::<_, PyErr>(ty.unbind())
+    })
+    .map(|t| t.bind(py))
+}
+
+/// The `ConfigError(ExoError, ValueError)` class.
 pub fn config_error_type(py: Python<'_>) -> PyResult<&Bound<'_, PyType>> {
-    CONFIG_ERROR
-        .get_or_try_init(py, || {
-            let namespace = PyDict::new(py);
-            namespace.set_item("__module__", "exoctl._core")?;
-            namespace.set_item(
-                "__doc__",
-                "An invalid parameter, argument or input file: the message names it, its value and the allowed range.",
-            )?;
-            let bases = PyTuple::new(
-                py,
-                [py.get_type::<ExoError>().into_any(), py.get_type::<PyValueError>().into_any()],
-            )?;
-            let ty = py
-                .get_type::<PyType>()
-                .call1(("ConfigError", bases, namespace))?
-                .cast_into::<PyType>()?;
-            Ok::<_, PyErr>(ty.unbind())
-        })
-        .map(|t| t.bind(py))
+    value_error_type(
+        py,
+        &CONFIG_ERROR,
+        "ConfigError",
+        "An invalid parameter, argument or input file: the message names it, its value and the allowed range.",
+    )
+}
+
+/// The `NonFiniteInputError(ExoError, ValueError)` class: its own class, not a
+/// `ConfigError`, so that a control loop can catch a bad sensor sample (and carry on)
+/// apart from a configuration mistake (which should stop it).
+pub fn non_finite_input_error_type(py: Python<'_>) -> PyResult<&Bound<'_, PyType>> {
+    value_error_type(
+        py,
+        &NON_FINITE_INPUT_ERROR,
+        "NonFiniteInputError",
+        "Controller.step refused a sample with a NaN or infinite component (or, for AFOFTSMC, one whose tracking error overflows); the controller is unchanged. Attributes: input ('x', 'x_ref', 'x_ref_next'; 'x_ref - x' or 'x_ref_next - f(x)' for an overflow), component (0..3 of [q_hip, q_knee, qd_hip, qd_knee], 0..1 for an overflow), value.",
+    )
 }
 
 /// A `ConfigError` with `msg`.
@@ -103,6 +131,26 @@ pub fn stop_error(
                     Some(p) => value.setattr("partial", p),
                     None => value.setattr("partial", py.None()),
                 }
+            };
+            match set() {
+                Ok(()) => err,
+                Err(e) => e,
+            }
+        }
+        exo_core::Error::NonFiniteInput {
+            input,
+            component,
+            value,
+        } => {
+            let err = match non_finite_input_error_type(py) {
+                Ok(ty) => PyErr::from_type(ty.clone(), e.to_string()),
+                Err(e) => return e,
+            };
+            let set = || -> PyResult<()> {
+                let v = err.value(py);
+                v.setattr("input", input)?;
+                v.setattr("component", component)?;
+                v.setattr("value", value)
             };
             match set() {
                 Ok(()) => err,

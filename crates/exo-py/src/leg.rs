@@ -6,7 +6,7 @@ use numpy::ndarray::Array2;
 use numpy::{IntoPyArray, PyArray1, PyArray2};
 use pyo3::exceptions::PyRuntimeError;
 use pyo3::prelude::*;
-use pyo3::types::PyDict;
+use pyo3::types::{PyDict, PyType};
 
 use crate::errors::PyExoError;
 
@@ -167,6 +167,21 @@ impl PyLeg {
     /// Kinetic energy ½ q̇ᵀ M(q) q̇, J.
     fn kinetic(&self, q: [f64; 2], qd: [f64; 2]) -> f64 {
         self.0.kinetic(&Vector2::from(q), &Vector2::from(qd))
+    }
+
+    /// Pickle support: the constructor and its arguments (a `Controller` pickles its leg).
+    #[allow(clippy::type_complexity)]
+    fn __reduce__<'py>(
+        slf: &Bound<'py, Self>,
+    ) -> (
+        Bound<'py, PyType>,
+        (f64, f64, f64, f64, f64, f64, f64, f64, f64),
+    ) {
+        let p = slf.get().0;
+        (
+            slf.get_type(),
+            (p.m1, p.m2, p.l1, p.l2, p.lc1, p.lc2, p.i1, p.i2, p.g),
+        )
     }
 
     fn __repr__(&self) -> String {

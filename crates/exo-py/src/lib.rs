@@ -31,6 +31,10 @@ mod _core {
     #[pymodule_init]
     fn init(m: &Bound<'_, PyModule>) -> PyResult<()> {
         m.add("ConfigError", errors::config_error_type(m.py())?)?;
+        m.add(
+            "NonFiniteInputError",
+            errors::non_finite_input_error_type(m.py())?,
+        )?;
         m.add("__version__", env!("CARGO_PKG_VERSION"))?;
         m.add("DEFAULT_SUBSTEPS", exo_core::plant::DEFAULT_SUBSTEPS)?;
         Ok(())
