@@ -197,6 +197,7 @@ impl Afoftsmc {
 }
 
 impl Controller for Afoftsmc {
+    #[inline]
     fn try_step(
         &mut self,
         x: &State,

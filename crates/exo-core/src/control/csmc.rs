@@ -67,6 +67,7 @@ impl Csmc {
 }
 
 impl Controller for Csmc {
+    #[inline]
     fn try_step(
         &mut self,
         x: &State,

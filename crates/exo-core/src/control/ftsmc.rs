@@ -104,6 +104,7 @@ impl Ftsmc {
 }
 
 impl Controller for Ftsmc {
+    #[inline]
     fn try_step(
         &mut self,
         x: &State,

@@ -88,7 +88,14 @@ pub trait Controller {
 /// `Ok` when every component of the three states is finite, else the first that is not.
 #[inline]
 pub(crate) fn check_inputs(x: &State, x_ref: &State, x_ref_next: &State) -> Result<(), Error> {
-    if x.is_finite() && x_ref.is_finite() && x_ref_next.is_finite() {
+    // One pass without branches (`&`, not `&&`): the common case costs a few vector
+    // compares, and only a refusal looks for the culprit.
+    let all = [x, x_ref, x_ref_next];
+    let finite = all
+        .iter()
+        .flat_map(|s| s.q.iter().chain(s.qd.iter()))
+        .fold(true, |ok, v| ok & v.is_finite());
+    if finite {
         Ok(())
     } else {
         Err(first_non_finite(x, x_ref, x_ref_next))
