@@ -24,6 +24,7 @@ __all__ = [
     "Job",
     "JointLimitError",
     "LegParams",
+    "NonFiniteInputError",
     "PlantError",
     "Reference",
     "__version__",
@@ -74,6 +75,14 @@ class DivergenceError(ExoError):
     step: int
     t: float
     partial: dict[str, _Array]
+
+class NonFiniteInputError(ExoError, ValueError):
+    """``Controller.step`` refused a sample with a NaN or infinite component; the
+    controller is unchanged."""
+
+    input: str
+    component: int
+    value: float
 
 class JointLimitError(ExoError):
     """A joint left its allowed range: the run stopped safely."""
@@ -146,6 +155,11 @@ class LegParams:
     def potential(self, q: ArrayLike) -> float: ...
     def kinetic(self, q: ArrayLike, qd: ArrayLike) -> float: ...
 
+class _LegRecipe(Protocol):
+    """What builds a leg (``exoctl.LegSpec``)."""
+
+    def build(self) -> LegParams: ...
+
 @final
 class Controller:
     """A discrete sliding-mode controller stepped one control period per call."""
@@ -154,13 +168,28 @@ class Controller:
         cls,
         name: str,
         params: dict[str, _ParamValue] | None = None,
-        leg: LegParams | None = None,
+        leg: LegParams | _LegRecipe | None = None,
         dt: float = 0.001,
     ) -> Controller: ...
     def step(
         self, x: Sequence[float], x_ref: Sequence[float], x_ref_next: Sequence[float]
-    ) -> tuple[tuple[float, float], tuple[float, float]]: ...
+    ) -> tuple[tuple[float, float], tuple[float, float]]:
+        """One control update; a non-finite sample raises `NonFiniteInputError` and
+        changes nothing."""
     def reset(self) -> None: ...
+    def __copy__(self) -> Controller: ...
+    def __deepcopy__(self, memo: Any, /) -> Controller: ...
+    def __getstate__(self) -> tuple[int, list[int], bytes]:
+        """The internal state: ``(version, counters, values as little-endian f64 bytes)``."""
+    def __setstate__(self, state: tuple[int, list[int], bytes], /) -> None:
+        """Restores a `__getstate__` state; one that does not fit raises `ConfigError`."""
+    def __reduce__(
+        self,
+    ) -> tuple[
+        type[Controller],
+        tuple[str, dict[str, _ParamValue], LegParams, float],
+        tuple[int, list[int], bytes],
+    ]: ...
     @property
     def name(self) -> str: ...
     @property

@@ -619,10 +619,15 @@ pub enum JobController {
 
 impl Controller for JobController {
     #[inline]
-    fn step(&mut self, x: &State, x_ref: &State, x_ref_next: &State) -> ControlOutput {
+    fn try_step(
+        &mut self,
+        x: &State,
+        x_ref: &State,
+        x_ref_next: &State,
+    ) -> Result<ControlOutput, Error> {
         match self {
-            Self::Bare(c) => c.step(x, x_ref, x_ref_next),
-            Self::Limited(c) => c.step(x, x_ref, x_ref_next),
+            Self::Bare(c) => c.try_step(x, x_ref, x_ref_next),
+            Self::Limited(c) => c.try_step(x, x_ref, x_ref_next),
         }
     }
 

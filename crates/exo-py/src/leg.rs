@@ -198,12 +198,15 @@ impl PyLeg {
     }
 
     /// Pickling (and `copy`): rebuilt from the nine parameters.
-    fn __reduce__<'py>(slf: &Bound<'py, Self>) -> PyResult<(Bound<'py, PyAny>, [f64; 9])> {
+    fn __reduce__<'py>(
+        slf: &Bound<'py, Self>,
+    ) -> PyResult<(Bound<'py, PyAny>, Bound<'py, pyo3::types::PyTuple>)> {
         let p = slf.get().0;
-        Ok((
-            slf.get_type().into_any(),
+        let args = pyo3::types::PyTuple::new(
+            slf.py(),
             [p.m1, p.m2, p.l1, p.l2, p.lc1, p.lc2, p.i1, p.i2, p.g],
-        ))
+        )?;
+        Ok((slf.get_type().into_any(), args))
     }
 
     fn __repr__(&self) -> String {

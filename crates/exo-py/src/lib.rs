@@ -41,6 +41,10 @@ mod _core {
     fn init(m: &Bound<'_, PyModule>) -> PyResult<()> {
         use exo_core::prelude::*;
         m.add("ConfigError", errors::config_error_type(m.py())?)?;
+        m.add(
+            "NonFiniteInputError",
+            errors::non_finite_input_error_type(m.py())?,
+        )?;
         m.add("__version__", env!("CARGO_PKG_VERSION"))?;
         m.add("DEFAULT_SUBSTEPS", DEFAULT_SUBSTEPS)?;
         m.add("MAX_SUBSTEPS", MAX_SUBSTEPS)?;
