@@ -210,7 +210,7 @@ def test_a_controller_takes_a_leg_or_the_recipe_for_one() -> None:
     spec = exoctl.LegSpec(body_mass=80.0, height=1.85)
     by_spec = exoctl.Controller("csmc", leg=spec)
     assert by_spec.leg == spec.build() == exoctl.Controller("csmc", leg=spec.build()).leg
-    with pytest.raises(exoctl.ConfigError, match="LegParams or an exoctl.LegSpec"):
+    with pytest.raises(exoctl.ConfigError, match=r"LegParams or an exoctl\.LegSpec"):
         exoctl.Controller("csmc", leg="paper")  # type: ignore[arg-type]
     with pytest.raises(exoctl.ConfigError, match="real number"):
         exoctl.Controller("csmc", dt=True)
