@@ -97,6 +97,13 @@ CASES: list[tuple[str, Callable[[], object]]] = [
     ("1 - sigma*T <= 0", lambda: exoctl.Controller("afoftsmc", params={"sigma": 2000.0})),
     ("eps <= 0", lambda: exoctl.Controller("afoftsmc", params={"eps": 0.0})),
     ("lambda = NaN", lambda: exoctl.Controller("afoftsmc", params={"lambda": float("nan")})),
+    (
+        "lambda = 1e308 (GL weights overflow)",
+        lambda: PAPER.replace(params={"lambda": 1e308}),
+    ),
+    ("complex gain eps", lambda: exoctl.Controller("csmc", params={"eps": 1 + 2j})),
+    ("dt = True", lambda: exoctl.Controller("csmc", dt=True)),
+    ("thigh mass 1e308 (M overflows)", lambda: exoctl.LegParams.winter().scaled(mass=1e306)),
     ("negative gain c1", lambda: exoctl.Controller("ftsmc", params={"c1": [-1.0, 10.0]})),
     ("q_c >= 1/T", lambda: exoctl.Controller("csmc", params={"q_c": 1000.0})),
     ("FTSMC law 'fast'", lambda: exoctl.Controller("ftsmc", params={"law": "fast"})),

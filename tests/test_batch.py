@@ -199,3 +199,12 @@ def test_ctrl_c_stops_a_batch() -> None:
             _core.simulate_batch(jobs)
     finally:
         timer.cancel()
+
+
+def test_metrics_table_names_a_failed_slot() -> None:
+    sc = Scenario.paper().replace(duration=0.05)
+    bad = sc.replace(controller="csmc", params={"c": [1e300, 1e300]})
+    good, failed = exoctl.simulate_batch([sc, bad], on_error="return")
+    assert isinstance(failed, exoctl.DivergenceError)
+    with pytest.raises(ValueError, match=r"results\['bad'\] is a failed run \(DivergenceError"):
+        exoctl.metrics.table({"good": good, "bad": failed})  # type: ignore[dict-item]

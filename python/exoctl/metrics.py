@@ -315,8 +315,21 @@ def table(results: Mapping[str, _RunLike] | _RunLike) -> list[Row]:
     list of Row
     """
     if isinstance(results, Mapping):
+        for label, r in results.items():
+            _require_run(r, f"results[{label!r}]")
         return [summarize(r, label) for label, r in results.items()]
+    _require_run(results, "results")
     return [summarize(results)]
+
+
+def _require_run(run: object, where: str) -> None:
+    # A failed slot of `simulate_batch(..., on_error="return")` is an exception, not a
+    # run: say which slot, and how to keep its steps, instead of an AttributeError.
+    if isinstance(run, BaseException):
+        raise ValueError(
+            f"{where} is a failed run ({type(run).__name__}: {str(run)[:120]}); "
+            "use Result.from_arrays(scenario, err.partial) for the steps it kept"
+        )
 
 
 def _cell(x: float, width: int, digits: int) -> str:

@@ -119,7 +119,8 @@ impl fmt::Display for Error {
                 expected,
             } => write!(
                 f,
-                "invalid parameter `{name}` = {value}: expected {expected}"
+                "invalid parameter `{name}` = {}: expected {expected}",
+                Num(*value)
             ),
             Error::InvalidLength {
                 name,
@@ -180,6 +181,21 @@ impl fmt::Display for Error {
 }
 
 impl core::error::Error for Error {}
+
+/// A number as a message shows it: plainly, or in exponent form when plain would be long
+/// (`1e308`, not 309 digits).
+struct Num(f64);
+
+impl fmt::Display for Num {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        let v = self.0;
+        if v == 0.0 || !v.is_finite() || (1e-6..1e16).contains(&v.abs()) {
+            write!(f, "{v}")
+        } else {
+            write!(f, "{v:e}")
+        }
+    }
+}
 
 /// Checks shared by every constructor, so messages are uniform.
 pub(crate) mod check {

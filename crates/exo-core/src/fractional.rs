@@ -52,12 +52,42 @@ pub fn gl_weights(lambda: f64, memory: usize) -> Result<Box<[f64]>, Error> {
     let mut w = vec![0.0; memory + 1].into_boxed_slice();
     w[0] = 1.0;
     for j in 1..=memory {
-        // `(j − 1 − λ)/j` rather than `1 − (λ + 1)/j`: the same number, without the
-        // cancellation that costs digits when λ is near 0 (w_1 = −λ exactly).
-        let jf = j as f64;
-        w[j] = w[j - 1] * ((jf - 1.0 - lambda) / jf);
+        w[j] = next_weight(w[j - 1], lambda, j);
     }
+    check_weights(lambda, memory)?;
     Ok(w)
+}
+
+/// `w_j` from `w_{j−1}`: `(j − 1 − λ)/j` rather than `1 − (λ + 1)/j`, the same number
+/// without the cancellation that costs digits when λ is near 0 (w_1 = −λ exactly).
+#[inline]
+fn next_weight(previous: f64, lambda: f64, j: usize) -> f64 {
+    let jf = j as f64;
+    previous * ((jf - 1.0 - lambda) / jf)
+}
+
+/// Checks, without allocating, that the GL weights of order `lambda` up to `memory` and
+/// the sum of their magnitudes are finite: an order that passes its own range check
+/// (λ = 1e308 is a finite number) can still overflow them, and a controller built on
+/// them would return NaN from finite inputs.
+///
+/// # Errors
+/// [`Error::InvalidParam`] (`lambda`) when they are not.
+pub fn check_weights(lambda: f64, memory: usize) -> Result<(), Error> {
+    check::finite("lambda", lambda)?;
+    let (mut w, mut sum) = (1.0f64, 1.0f64);
+    for j in 1..=memory {
+        w = next_weight(w, lambda, j);
+        sum += w.abs();
+        if !sum.is_finite() {
+            return Err(Error::InvalidParam {
+                name: "lambda",
+                value: lambda,
+                expected: "an order whose Grunwald-Letnikov weights and their sum are finite for this memory",
+            });
+        }
+    }
+    Ok(())
 }
 
 /// A `C`-channel GL operator with memory `L`, allocation-free after construction.

@@ -298,6 +298,21 @@ fn jobs_refuse_bad_inputs_when_built() {
     let mut sc = base.clone();
     sc.disturbance = Disturbance::PaperSin { amplitude: -1.0 };
     assert!(build(sc, &reference).is_err());
+    // Orders that pass their range check but overflow what the controller derives.
+    for lambda in [1e308, 400.0, -1e300] {
+        let mut sc = base.clone();
+        sc.controller = ControllerConfig::Afoftsmc(AfoftsmcParams {
+            lambda,
+            ..Default::default()
+        });
+        assert!(
+            matches!(
+                build(sc, &reference),
+                Err(Error::InvalidParam { name: "lambda", .. })
+            ),
+            "lambda = {lambda}"
+        );
+    }
     let mut sc = base;
     sc.x0.q[0] = f64::INFINITY;
     assert!(matches!(

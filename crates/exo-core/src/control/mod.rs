@@ -244,6 +244,15 @@ impl ControllerConfig {
             Self::Ftsmc(p) => p.validate(dt),
             Self::Afoftsmc(p) => {
                 p.validate(dt)?;
+                crate::fractional::check_weights(p.lambda, p.memory)?;
+                // h^(−λ) scales the fractional term; 0 (underflow) is harmless, ∞ is not.
+                if !libm::pow(dt, -p.lambda).is_finite() {
+                    return Err(Error::InvalidParam {
+                        name: "lambda",
+                        value: p.lambda,
+                        expected: "an order with T^(-lambda) finite",
+                    });
+                }
                 match p.fractional_kernel {
                     crate::fractional::FractionalKernel::Soe => {
                         crate::fractional::check_soe_order(p.lambda)
