@@ -295,3 +295,13 @@ def test_a_full_stdout_is_an_output_error(tmp_path: Path) -> None:
         )
     assert proc.returncode == 1
     assert proc.stderr == "exoctl: error: cannot write to stdout: No space left on device\n"
+
+
+def test_a_reader_that_stops_early_on_a_printing_command(tmp_path: Path) -> None:
+    # `exoctl params | head -1`: the commands that print with print() end quietly too.
+    proc = _start(["params"], tmp_path)
+    assert proc.stdout is not None
+    assert proc.stdout.readline().startswith("csmc:")
+    proc.stdout.close()
+    _, stderr = proc.communicate(timeout=120)
+    assert proc.returncode == 0 and "cannot read" not in stderr

@@ -657,6 +657,12 @@ def main(argv: Sequence[str] | None = None) -> int:
     except ConfigError as exc:
         _error(str(exc))
         return EXIT_BAD_INPUT
+    except BrokenPipeError:
+        # A command that prints with print() (params, bench, study) and a reader that
+        # went away (`| head`): no output wanted, nothing failed.
+        with contextlib.suppress(OSError, ValueError):
+            os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return EXIT_OK
     except OSError as exc:
         # Reading an input file (the scenario, or the reference file it names); output
         # and stdout errors are _FailureError above.
