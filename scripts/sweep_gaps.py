@@ -1,10 +1,10 @@
 """Measure the effect of each value exoctl chose where the paper gives none.
 
-- CSMC / FTSMC reaching rate ``q_c`` (NOTES item 11): default 0.6 1/s, AFOFTSMC's sigma.
-- FTSMC exponent ``alpha`` (NOTES item 11): default 3/5, AFOFTSMC's beta.
-- Initial error (NOTES item 16): default e0 = (0, 0.0529, 0, 0), Table 1's shared knee
+- CSMC / FTSMC reaching rate ``q_c`` (errata item 11): default 0.6 1/s, AFOFTSMC's sigma.
+- FTSMC exponent ``alpha`` (errata item 11): default 3/5, AFOFTSMC's beta.
+- Initial error (errata item 16): default e0 = (0, 0.0529, 0, 0), Table 1's shared knee
   maximum error read as an initial knee error; compared with no initial error.
-- Disturbance (NOTES item 15): ``k`` in 5 sin(k) read as the step index (default) or as
+- Disturbance (errata item 15): ``k`` in 5 sin(k) read as the step index (default) or as
   time in seconds (``sin_time`` at 1/(2 pi) Hz, i.e. 5 sin(t)).
 
 Run from the repository root::

@@ -1,7 +1,7 @@
 """Sweep the AFOFTSMC memory length L on the paper's scenario: evidence for the default.
 
 The paper does not give L, the number of past samples the Grünwald-Letnikov operator of
-the fractional sliding surface keeps (NOTES item 6). With lambda = -1.7 the GL weights grow
+the fractional sliding surface keeps (errata item 6). With lambda = -1.7 the GL weights grow
 with the lag, w_j ~ j^0.7 / Gamma(1.7), so in a finite window the oldest sample weighs most
 and L changes the closed loop qualitatively. Run from the repository root::
 

@@ -2,10 +2,10 @@
 
 - AFOFTSMC ``fractional_at``: eq. (17) uses the fractional term at step k, although
   e1(k+1) is already known at step k; ``"next"`` uses it at k+1 (then the nominal closed
-  loop obeys eq. (19) exactly), ``"current"`` at k (NOTES item 10).
+  loop obeys eq. (19) exactly), ``"current"`` at k (errata item 10).
 - FTSMC ``law``: ``"literal"`` is eq. (51) as printed, whose last term makes the reaching
   law anti-stable; ``"consistent"`` is derived from the surface (52) and Gao's reaching law
-  (NOTES item 12).
+  (errata item 12).
 
 Run from the repository root::
 

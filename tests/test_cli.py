@@ -87,7 +87,7 @@ def test_paper_prints_three_finite_rows_beside_the_published_ones(
             pub.knee_mae,
             pub.knee_max,
         ]
-    assert "0.0370*" in run.stdout and "NOTES item 17" in run.stdout
+    assert "0.0370*" in run.stdout and "errata item 17" in run.stdout
     # The printed numbers are the ones in metrics.csv (to the 4 decimals shown).
     rows = {r["controller"]: r for r in csv.DictReader((out / "metrics.csv").open())}
     for name, printed in zip(CONTROLLERS, values, strict=True):

@@ -35,7 +35,7 @@ def test_no_limits_is_bit_identical_to_the_paper_run() -> None:
 
 
 def test_saturation_changes_the_dead_beat_start() -> None:
-    # With the paper's parameters AFOFTSMC asks for 530 N·m at the first step (NOTES 9).
+    # With the paper's parameters AFOFTSMC asks for 530 N·m at the first step (errata item 9).
     sc = Scenario.paper().replace(duration=0.5)
     free = exoctl.simulate(sc)
     capped = exoctl.simulate(sc.replace(limits=PROFILE))

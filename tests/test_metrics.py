@@ -127,7 +127,7 @@ def test_only_the_ftsmc_hip_mae_is_inconsistent() -> None:
     problems = {r.controller: paper.check_consistency(r) for r in paper.TABLE1}
     assert problems == {"afoftsmc": [], "csmc": [], "ftsmc": ["hip: MAE 0.037 > RMSE 0.0056"]}
     assert set(paper.INCONSISTENT) == {("ftsmc", "hip_mae")}
-    assert "NOTES item 17" in paper.INCONSISTENT["ftsmc", "hip_mae"]
+    assert "errata item 17" in paper.INCONSISTENT["ftsmc", "hip_mae"]
 
 
 def test_format_comparison_pairs_our_rows_with_the_published_ones() -> None:

@@ -292,7 +292,7 @@ def test_subject01_extraction_against_the_file_by_hand() -> None:
     assert p.i2 == pytest.approx(i2, rel=1e-12)
     assert p.l2 == pytest.approx(-talus[1], rel=1e-14)
     assert p.g == pytest.approx(9.80665, rel=1e-14)
-    # The rounded values of ../shared/data/README.md (gait10dof18musc subject01).
+    # The rounded values the data's provenance notes give (gait10dof18musc subject01).
     assert (round(p.m1, 3), round(p.m2, 3), round(p.l1, 3), round(p.l2, 3)) == (
         8.984,
         5.094,

@@ -10,7 +10,7 @@ samples of a run (Section 4):
 
 so ``MAE <= RMSE <= MTE`` always. The paper sums over ``k = 1..N``; exoctl's samples are
 ``k = 0..N-1`` with ``e(0)`` the initial error, which is the knee maximum error of Table 1
-(NOTES item 16). Two indicators the paper shows only as figures:
+(errata item 16). Two indicators the paper shows only as figures:
 
 - peak torque ``max |u(k)|`` (N·m, Fig. 4)
 - chattering ``mean |u(k) - u(k-1)|`` over ``k = 1..N-1`` (N·m per step)

@@ -2,7 +2,7 @@
 
 Values are in rad, for a 3 s run with T = 0.001 s (Section 4). They are kept verbatim,
 including one impossible entry: FTSMC's hip MAE (0.0370 rad) exceeds its hip RMSE
-(0.0056 rad), while ``MAE <= RMSE`` holds for every error signal (NOTES item 17). That
+(0.0056 rad), while ``MAE <= RMSE`` holds for every error signal (errata item 17). That
 entry is listed in :data:`INCONSISTENT`; comparisons should not rely on it.
 """
 
@@ -61,7 +61,7 @@ TABLE1: tuple[PublishedRow, ...] = (
 INCONSISTENT: dict[tuple[str, str], str] = {
     ("ftsmc", "hip_mae"): (
         "published hip MAE 0.0370 rad exceeds hip RMSE 0.0056 rad; MAE <= RMSE always "
-        "(NOTES item 17)"
+        "(errata item 17)"
     ),
 }
 

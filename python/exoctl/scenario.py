@@ -7,18 +7,18 @@ through TOML (:meth:`Scenario.to_toml` / :meth:`Scenario.from_toml`, :meth:`Scen
 :meth:`Scenario.load`).
 
 :meth:`Scenario.paper` is the paper's Section 4 setup. The paper leaves several values out
-(see ``NOTES.md``); the choices made here are:
+(see ``docs/paper-errata.md``); the choices made here are:
 
 - Leg: Winter's anthropometric table for the paper's subject, 72.6 kg and 1.814 m, with no
-  exoskeleton links (their masses are not given; NOTES item 1). The plant is the same leg.
-- Reference: the bundled stride of OpenSim's subject01 (NOTES item 14), fitted with
+  exoskeleton links (their masses are not given; errata item 1). The plant is the same leg.
+- Reference: the bundled stride of OpenSim's subject01 (errata item 14), fitted with
   :data:`exoctl.reference.DEFAULT_HARMONICS` harmonics, repeated periodically.
-- Disturbance: eq. (53), ``[5 sin k, -5 sin k]`` N·m with ``k`` the step index (NOTES
+- Disturbance: eq. (53), ``[5 sin k, -5 sin k]`` N·m with ``k`` the step index (errata
   item 15).
 - Initial error: ``e0 = x_d(0) - x(0) = (0, 0.0529, 0, 0)`` (rad, rad, rad/s, rad/s).
   The initial conditions are not given, but Table 1 reports the same knee maximum error,
   0.0529 rad, for all three controllers: read here as an initial knee error, which is then
-  the maximum of ``|e|`` for any controller that reduces it (NOTES item 16).
+  the maximum of ``|e|`` for any controller that reduces it (errata item 16).
 - Time grid: ``dt = 0.001`` s, ``duration = 3.0`` s (Section 4), so ``N = 3000`` samples.
 - Controller gains: ``exoctl._core.controller_defaults`` (the paper's values and the
   documented gap-fillers); :attr:`Scenario.params` holds only overrides.
@@ -77,7 +77,7 @@ DISTURBANCES: tuple[str, ...] = tuple(_core.DISTURBANCES)
 #: The paper's subject (Section 4): body mass in kg and height in m.
 PAPER_BODY_MASS = 72.6
 PAPER_HEIGHT = 1.814
-#: Table 1's knee maximum error, shared by all three controllers (NOTES item 16), rad.
+#: Table 1's knee maximum error, shared by all three controllers (errata item 16), rad.
 PAPER_KNEE_INITIAL_ERROR = 0.0529
 
 #: A stored controller parameter value; per-joint vectors are tuples.
@@ -417,7 +417,7 @@ class DisturbanceSpec:
     ----------
     kind : {"none", "paper", "sin_time"}
         ``"paper"``: eq. (53), ``[A sin k, -A sin k]`` N·m with ``k`` the step index
-        (NOTES item 15). ``"sin_time"``: ``[A sin(2 pi f t), -A sin(2 pi f t)]``.
+        (errata item 15). ``"sin_time"``: ``[A sin(2 pi f t), -A sin(2 pi f t)]``.
         ``"none"``: no disturbance.
     amplitude : float
         ``A`` in N·m (>= 0); the paper uses 5.
@@ -542,7 +542,7 @@ class Scenario:
     initial_error : tuple of 4 floats
         ``e0 = x_d(0) - x(0)`` for ``x = (q1, q2, qd1, qd2)``, in rad and rad/s.
         Default ``(0, 0.0529, 0, 0)``: Table 1's knee maximum error read as an initial
-        knee error (NOTES item 16).
+        knee error (errata item 16).
     dt : float
         Control period ``T`` in s (> 0).
     duration : float

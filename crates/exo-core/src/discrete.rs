@@ -1,7 +1,7 @@
 //! The discrete swing-leg model by the Neuman–Tourassis discrete Lagrangian criterion,
 //! eqs. (5)–(10) of the paper, in the affine form `x(k+1) = f(k) + b(k) u(k)`.
 //!
-//! How the printed equations are read (NOTES items 2–5):
+//! How the printed equations are read (errata items 2–5):
 //! - Eq. (5) replaces `d/dt ∂L/∂q̇` by the change of momentum `M(q) q̇` over one step.
 //! - Eq. (6) is applied one coordinate at a time: the kinetic quotient for `q_i` uses the
 //!   change of `M` when only `q_i` moves. `M` depends on `q2` only, so the quotient is

@@ -8,7 +8,7 @@
 //! the first sample is zero (the paper's `a = 0`).
 //!
 //! The memory is `L + 1` samples (the current one and `L` past ones); the paper does not
-//! give `L` (NOTES item 6). For `λ < −1` the weights grow like `j^(−λ−1)/Γ(−λ)`, so in a
+//! give `L` (errata item 6). For `λ < −1` the weights grow like `j^(−λ−1)/Γ(−λ)`, so in a
 //! finite window the oldest sample weighs most; `L` matters.
 //!
 //! Layout: each channel's window is stored twice in a buffer of `2(L + 1)` samples,

@@ -243,7 +243,7 @@ impl LegParams {
     /// gyration 0.323·l1 about the COM. Shank and foot lumped: mass 0.061·BM, length
     /// 0.246·H, COM 0.606·l2 from the knee, radius of gyration 0.416·l2 (Winter,
     /// *Biomechanics and Motor Control of Human Movement*, Table 4.1). The paper gives no
-    /// segment parameters (NOTES item 1); this is the documented default.
+    /// segment parameters (errata item 1); this is the documented default.
     ///
     /// # Errors
     /// [`Error::InvalidParam`] when `body_mass` or `height` is not finite and > 0.

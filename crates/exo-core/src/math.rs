@@ -102,7 +102,7 @@ pub fn angle_sin_cos(x: f64) -> (f64, f64) {
 /// Sign function with `sgn(0) = 0`, as the paper's formulas use it.
 ///
 /// `f64::signum` returns `+1` for `+0.0`, which would inject a switching term of full
-/// size on an exact sliding surface (NOTES item 13). NaN stays NaN so that a fault is
+/// size on an exact sliding surface (errata item 13). NaN stays NaN so that a fault is
 /// seen by the runner's finiteness check instead of being masked.
 #[inline]
 pub fn sgn(x: f64) -> f64 {
@@ -179,7 +179,7 @@ impl Power {
 ///
 /// The paper writes `z^β` with β = q/p a ratio of odd integers, which is real for
 /// negative z; `powf` of a negative base is NaN, so the odd-root meaning is spelled out
-/// (NOTES item 8).
+/// (errata item 8).
 #[inline]
 pub fn spow(z: f64, a: f64) -> f64 {
     powf(z.abs(), a) * sgn(z)
@@ -197,7 +197,7 @@ pub fn sinc(x: f64) -> f64 {
 /// Divided difference `-(cos(x + d) - cos x) / d = sin(x + d/2) · sinc(d/2)`.
 ///
 /// This is the exact quotient the discrete Lagrangian needs, written without the
-/// cancellation of `cos(x + d) - cos x` and finite at `d = 0` (NOTES item 5).
+/// cancellation of `cos(x + d) - cos x` and finite at `d = 0` (errata item 5).
 #[inline]
 pub fn neg_cos_quotient(x: f64, d: f64) -> f64 {
     neg_cos_quotient_with(x, d, sinc(0.5 * d))

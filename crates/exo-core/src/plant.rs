@@ -11,7 +11,7 @@ use crate::math::sin;
 /// An external disturbance torque added to the control torque at the joints.
 ///
 /// Eq. (53) gives `ξ(k) = [5 sin k, −5 sin k]` N·m. It is applied here as a joint torque
-/// (NOTES item 15), with `k` the step index: read as time in seconds the baseline
+/// (errata item 15), with `k` the step index: read as time in seconds the baseline
 /// controllers drift far beyond Table 1.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub enum Disturbance {

@@ -72,7 +72,7 @@ fn consistent_ftsmc_obeys_gao_reaching_law() {
 
 #[test]
 fn literal_ftsmc_is_anti_stable() {
-    // NOTES item 12: eq. (51) as printed adds +c2|s|^α sgn s to Gao's law (and leaves
+    // errata item 12: eq. (51) as printed adds +c2|s|^α sgn s to Gao's law (and leaves
     // the surface's own terminal term at k+1 uncompensated), so |s| grows.
     let p = FtsmcParams {
         law: FtsmcLaw::Literal,

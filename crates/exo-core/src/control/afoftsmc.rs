@@ -8,7 +8,7 @@
 //!
 //! With the paper's ε = 500 and m = 2, `P_i ≈ (s_i/500)^4` is practically zero for the
 //! sliding variables that occur, so the law is nearly dead-beat (`s(k+1) ≈ 0`) and σ, δ
-//! and α hardly act (NOTES item 9). That is what the printed parameters do; exoctl
+//! and α hardly act (errata item 9). That is what the printed parameters do; exoctl
 //! implements them as printed. `(s/ε)^{2m}` is taken as `|s/ε|^{2m}` so that a real `m`
 //! is allowed.
 
@@ -24,7 +24,7 @@ use crate::fractional::{Fractional, FractionalKernel, MAX_MEMORY};
 use crate::leg::{LegParams, State};
 use crate::math::{Power, exp_m1, sgn, spow};
 
-/// At which step the equivalent control evaluates the fractional term (NOTES item 10).
+/// At which step the equivalent control evaluates the fractional term (errata item 10).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub enum FractionalAt {
     /// `D^λ` at k+1, from the predicted `e1(k+1) = q_d(k+1) − q_k − T q̇_k`, which does not
@@ -59,7 +59,7 @@ pub struct AfoftsmcParams {
     pub sigma: [f64; 2],
     /// Reaching exponent α in (0, 1) (paper: 0.5).
     pub alpha: f64,
-    /// GL memory length `L` in samples. **Not given in the paper** (NOTES item 6).
+    /// GL memory length `L` in samples. **Not given in the paper** (errata item 6).
     ///
     /// With λ = −1.7 the weights grow like `j^0.7`, so the oldest samples weigh most and
     /// `L` sets how strongly the fractional term acts. The default, 100 samples (0.1 s),
@@ -282,7 +282,7 @@ mod tests {
 
     #[test]
     fn paper_adaptation_is_nearly_dead_beat() {
-        // NOTES item 9: with ε = 500, m = 2 the desired s(k+1) is ~ (s/500)^4 s.
+        // errata item 9: with ε = 500, m = 2 the desired s(k+1) is ~ (s/500)^4 s.
         let c = Afoftsmc::new(AfoftsmcParams::default(), LegParams::paper_subject(), 1e-3).unwrap();
         let s = Vector2::new(1.0, -5.0);
         let d = c.reaching_law(&s);

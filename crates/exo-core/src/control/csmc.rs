@@ -16,7 +16,7 @@ use crate::leg::{LegParams, State};
 pub struct CsmcParams {
     /// Surface slopes `c_c` (paper: `[15, 10]`).
     pub c: [f64; 2],
-    /// Reaching rates `q_c`, 1/s. **Not given in the paper** (NOTES item 11); the default
+    /// Reaching rates `q_c`, 1/s. **Not given in the paper** (errata item 11); the default
     /// 0.6 is AFOFTSMC's σ, which has the same place (`1 − σT`) in its reaching law, so
     /// the comparison is between surfaces and not between reaching speeds.
     pub q_c: [f64; 2],

@@ -3,7 +3,7 @@
 //! Surface (52): `s_f(k) = c1 ∘ e(k) + ė(k) + c2 ∘ |e(k)|^α sgn e(k)`.
 //!
 //! Law (51) as printed ends with `− C_fc2 |s_f|^α sgn s_f`, a term that does not follow
-//! from (52) and makes the reaching law anti-stable (NOTES item 12). Two laws are offered:
+//! from (52) and makes the reaching law anti-stable (errata item 12). Two laws are offered:
 //! - [`FtsmcLaw::Consistent`] (default): derived from (52) by requiring Gao's reaching law
 //!   `s_f(k+1) = (1 − q_c T) s_f(k) − ε_c T sgn(s_f(k))` on the nominal model. The
 //!   terminal term at k+1 is known at step k because `e(k+1) = q_d(k+1) − q_k − T q̇_k`
@@ -38,7 +38,7 @@ pub struct FtsmcParams {
     pub c1: [f64; 2],
     /// Terminal gains `c_fc2` (paper: `[0.05, 0.05]`).
     pub c2: [f64; 2],
-    /// Terminal exponent α, in (0, 1). **Not given in the paper** (NOTES item 11); the
+    /// Terminal exponent α, in (0, 1). **Not given in the paper** (errata item 11); the
     /// default 3/5 is AFOFTSMC's β, the exponent with the same role in its surface.
     pub alpha: f64,
     /// Reaching rates `q_c`; not given, default 0.6 as for CSMC (see [`super::CsmcParams::q_c`]).
