@@ -208,3 +208,10 @@ def test_metrics_table_names_a_failed_slot() -> None:
     assert isinstance(failed, exoctl.DivergenceError)
     with pytest.raises(ValueError, match=r"results\['bad'\] is a failed run \(DivergenceError"):
         exoctl.metrics.table({"good": good, "bad": failed})  # type: ignore[dict-item]
+
+
+def test_a_batch_too_large_to_keep_is_refused_before_it_runs() -> None:
+    job = job_for(Scenario.paper().replace(duration=1000.0))  # 10^6 steps
+    n = _core.MAX_BATCH_STEPS // job.steps + 1
+    with pytest.raises(exoctl.ConfigError, match=r"MAX_BATCH_STEPS.*exoctl\.study"):
+        _core.simulate_batch([job] * n)

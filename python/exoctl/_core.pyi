@@ -13,6 +13,7 @@ __all__ = [
     "CONTROLLERS",
     "DEFAULT_SUBSTEPS",
     "DISTURBANCES",
+    "MAX_BATCH_STEPS",
     "MAX_MEMORY",
     "MAX_STEPS",
     "MAX_SUBSTEPS",
@@ -51,6 +52,8 @@ DEFAULT_SUBSTEPS: int
 MAX_SUBSTEPS: int
 #: The most control steps one run may have.
 MAX_STEPS: int
+#: The most steps, over all its runs, one ``simulate_batch`` call keeps.
+MAX_BATCH_STEPS: int
 #: The longest AFOFTSMC fractional memory, samples.
 MAX_MEMORY: int
 #: Controller names, in the order of the paper's Table 1.

@@ -234,7 +234,9 @@ def simulate_batch(
     ------
     ConfigError
         If `scenarios` is not a sequence (an item that is not a Scenario fails in its
-        own slot).
+        own slot), or if the runs have more than ``exoctl._core.MAX_BATCH_STEPS`` steps
+        in all (every trace is kept: use :mod:`exoctl.study` for larger studies); both
+        before anything runs.
     ConfigError, DivergenceError, JointLimitError, PlantError
         With ``on_error="raise"``, for the first failing scenario (see above).
     OSError

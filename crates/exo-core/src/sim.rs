@@ -30,6 +30,11 @@ use crate::plant::{BuiltinPlant, Disturbance, Plant, PlantKind};
 /// of 1e-9 s) into an error before anything is allocated.
 pub const MAX_STEPS: usize = 10_000_000;
 
+/// The most steps, added over its runs, one call of a trace-keeping batch may hold: 10⁸
+/// (about 8 GB of kept series at 80 bytes a step). Larger studies reduce each run as it
+/// finishes (`exoctl.study`) instead of keeping every trace.
+pub const MAX_BATCH_STEPS: usize = 100_000_000;
+
 /// Everything a run needs except the reference samples and the safety limits.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Scenario {

@@ -49,6 +49,7 @@ mod _core {
         m.add("DEFAULT_SUBSTEPS", DEFAULT_SUBSTEPS)?;
         m.add("MAX_SUBSTEPS", MAX_SUBSTEPS)?;
         m.add("MAX_STEPS", MAX_STEPS)?;
+        m.add("MAX_BATCH_STEPS", exo_core::sim::MAX_BATCH_STEPS)?;
         m.add("MAX_MEMORY", exo_core::fractional::MAX_MEMORY)?;
         // The core's name lists: the Python layer validates against these, not copies.
         m.add("CONTROLLERS", ControllerConfig::NAMES.to_vec())?;

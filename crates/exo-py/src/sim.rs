@@ -343,6 +343,23 @@ pub fn simulate_batch<'py>(
     jobs: Vec<Bound<'py, PyJob>>,
 ) -> PyResult<Vec<Bound<'py, PyAny>>> {
     let core: Vec<&Job> = jobs.iter().map(|j| j.get().job()).collect();
+    // Checked before anything runs: every run's series are kept until the batch returns.
+    let total = core
+        .iter()
+        .try_fold(0usize, |sum, j| sum.checked_add(j.steps()))
+        .unwrap_or(usize::MAX);
+    let max = exo_core::sim::MAX_BATCH_STEPS;
+    if total > max {
+        return Err(config_error(
+            py,
+            format!(
+                "a batch of {} runs has {total} steps in all; one call keeps at most {max} \
+                 (MAX_BATCH_STEPS, about 8 GB of series): split it, or use exoctl.study, \
+                 which keeps one row per run",
+                core.len()
+            ),
+        ));
+    }
     let kept = enter_core(py, |stop| {
         exo_core::sim::simulate_batch(&core, Trace::default, |_, tr, r| keep(tr, r), stop)
     })?;
