@@ -17,6 +17,10 @@ impl<'a, 'py> FromPyObject<'a, 'py> for Real {
     type Error = PyErr;
 
     fn extract(ob: Borrowed<'a, 'py, PyAny>) -> PyResult<Self> {
+        // The common case first, without any attribute lookup: a Python float.
+        if let Ok(f) = ob.cast::<pyo3::types::PyFloat>() {
+            return Ok(Self(f.value()));
+        }
         let py = ob.py();
         let refuse = || config_error(py, format!("expected a real number, got {}", describe(&ob)));
         // bools are ints to Python and complex numbers have `__float__` in NumPy: both

@@ -8,15 +8,18 @@
 
 use exo_core::prelude::*;
 use nalgebra::Vector2;
-use numpy::{PyArray1, PyReadonlyArray1};
+use numpy::{PyArray1, PyArrayMethods};
+use pyo3::types::PyTuple;
 use pyo3::prelude::*;
 
-use crate::convert::reals;
+use crate::convert::{Real, reals};
 use crate::errors::config_error;
 
 /// A Python plant, stepped with the GIL held.
 pub struct PyPlant<'py> {
     obj: Bound<'py, PyAny>,
+    /// `obj.step`, looked up once.
+    step: Bound<'py, PyAny>,
     dt: f64,
     /// The exception that stopped the run, if one did.
     pub error: Option<PyErr>,
@@ -44,8 +47,10 @@ impl<'py> PyPlant<'py> {
                 ));
             }
         }
+        let step = obj.getattr("step")?;
         Ok(Self {
             obj,
+            step,
             dt,
             error: None,
         })
@@ -61,9 +66,21 @@ impl<'py> PyPlant<'py> {
 
     fn state(&self, x: &Bound<'py, PyAny>) -> PyResult<State> {
         let py = x.py();
-        // The usual case, a float64 array, without a Python-level iteration.
-        if let Ok(a) = x.extract::<PyReadonlyArray1<'py, f64>>() {
-            if let Ok(&[q1, q2, v1, v2]) = a.as_slice() {
+        // The usual cases without a Python-level iteration or a failed conversion (each
+        // costs microseconds, and an OpenSim step is only tens of them): a tuple of four
+        // floats, or a float64 array.
+        if let Ok(t) = x.cast::<PyTuple>() {
+            if let (4, Ok(q1), Ok(q2), Ok(v1), Ok(v2)) = (
+                t.len(),
+                t.get_item(0).and_then(|v| v.extract::<Real>()),
+                t.get_item(1).and_then(|v| v.extract::<Real>()),
+                t.get_item(2).and_then(|v| v.extract::<Real>()),
+                t.get_item(3).and_then(|v| v.extract::<Real>()),
+            ) {
+                return Ok(State::from_array([q1.0, q2.0, v1.0, v2.0]));
+            }
+        } else if let Ok(a) = x.cast::<PyArray1<f64>>() {
+            if let Ok(&[q1, q2, v1, v2]) = a.readonly().as_slice() {
                 return Ok(State::from_array([q1, q2, v1, v2]));
             }
         }
@@ -88,10 +105,7 @@ impl Plant for PyPlant<'_> {
     fn step(&mut self, tau: &Vector2<f64>, k: usize) -> Result<State, exo_core::Error> {
         let py = self.obj.py();
         let tau = PyArray1::from_slice(py, &[tau.x, tau.y]);
-        let next = self
-            .obj
-            .call_method1("step", (tau,))
-            .and_then(|x| self.state(&x));
+        let next = self.step.call1((tau,)).and_then(|x| self.state(&x));
         next.map_err(|e| self.fail(e, k))
     }
 }
