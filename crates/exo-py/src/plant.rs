@@ -9,8 +9,8 @@
 use exo_core::prelude::*;
 use nalgebra::Vector2;
 use numpy::{PyArray1, PyArrayMethods};
-use pyo3::types::PyTuple;
 use pyo3::prelude::*;
+use pyo3::types::PyTuple;
 
 use crate::convert::{Real, reals};
 use crate::errors::config_error;
