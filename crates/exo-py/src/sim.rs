@@ -209,38 +209,42 @@ pub fn check_controller(
 fn trace_to_dict<'py>(py: Python<'py>, job: &PyJob, tr: Trace) -> PyResult<Bound<'py, PyDict>> {
     let n = tr.len();
     let s = tr.into_series();
+    run_dict(py, job, n, [s.q, s.qd, s.tau, s.s, s.disturbance])
+}
+
+/// The dict of a run of `n` steps from its own series (in [`KEPT`] order, each `(2, n)`)
+/// and its job's shared reference arrays.
+fn run_dict<'py>(
+    py: Python<'py>,
+    job: &PyJob,
+    n: usize,
+    series: [Vec<f64>; 5],
+) -> PyResult<Bound<'py, PyDict>> {
     let [t, q_ref, qd_ref] = job.reference(py).get().series(py, n)?;
     let d = PyDict::new(py);
     d.set_item("t", t)?;
     d.set_item("q_ref", q_ref)?;
     d.set_item("qd_ref", qd_ref)?;
-    for (key, v) in [
-        ("q", s.q),
-        ("qd", s.qd),
-        ("tau", s.tau),
-        ("s", s.s),
-        ("disturbance", s.disturbance),
-    ] {
+    for (key, v) in KEPT.iter().zip(series) {
         let a = Array2::from_shape_vec((2, n), v)
             .map_err(|e| config_error(py, format!("internal shape error for `{key}`: {e}")))?;
-        d.set_item(key, a.into_pyarray(py))?;
+        d.set_item(*key, a.into_pyarray(py))?;
     }
     Ok(d)
 }
 
-/// The Python form of a run's end: its results, or the exception it raises
-/// (`DivergenceError`/`JointLimitError` with the partial results, `ConfigError`).
+/// The Python form of a run's end: its results `arrays`, or the exception it raises
+/// (`DivergenceError`/`JointLimitError` carrying them as the partial results,
+/// `ConfigError`).
 fn outcome_to_py<'py>(
     py: Python<'py>,
-    job: &PyJob,
-    trace: Trace,
+    arrays: Bound<'py, PyDict>,
     result: Result<(), exo_core::Error>,
 ) -> PyResult<Bound<'py, PyDict>> {
     match result {
-        Ok(()) => trace_to_dict(py, job, trace),
+        Ok(()) => Ok(arrays),
         Err(e @ (exo_core::Error::Diverged { .. } | exo_core::Error::JointLimit { .. })) => {
-            let partial = trace_to_dict(py, job, trace)?;
-            Err(stop_error(py, &e, Some(partial)))
+            Err(stop_error(py, &e, Some(arrays)))
         }
         Err(e) => Err(PyExoError(e).into()),
     }
@@ -271,7 +275,7 @@ pub fn simulate<'py>(
             );
             (trace, result)
         })?;
-        return outcome_to_py(py, pj, trace, result);
+        return outcome_to_py(py, trace_to_dict(py, pj, trace)?, result);
     };
     let mut plant = PyPlant::new(plant, core.scenario().dt)?;
     let mut interrupt: Option<PyErr> = None;
@@ -302,7 +306,7 @@ pub fn simulate<'py>(
             let partial = trace_to_dict(py, pj, trace)?;
             Err(plant_error(py, step, t, cause, partial))
         }
-        (result, _) => outcome_to_py(py, pj, trace, result),
+        (result, _) => outcome_to_py(py, trace_to_dict(py, pj, trace)?, result),
     }
 }
 
@@ -365,28 +369,11 @@ pub fn simulate_batch<'py>(
     })?;
     let mut out = Vec::with_capacity(jobs.len());
     for (job, k) in jobs.iter().zip(kept) {
-        let [t, q_ref, qd_ref] = job.get().reference(py).get().series(py, k.len)?;
-        let d = PyDict::new(py);
-        d.set_item("t", t)?;
-        d.set_item("q_ref", q_ref)?;
-        d.set_item("qd_ref", qd_ref)?;
-        for (key, v) in KEPT.iter().zip(k.series) {
-            let a = Array2::from_shape_vec((2, k.len), v)
-                .map_err(|e| config_error(py, format!("internal shape error: {e}")))?;
-            d.set_item(*key, a.into_pyarray(py))?;
-        }
-        out.push(match k.result {
-            Ok(()) => d.into_any(),
-            Err(e @ (exo_core::Error::Diverged { .. } | exo_core::Error::JointLimit { .. })) => {
-                stop_error(py, &e, Some(d))
-                    .into_value(py)
-                    .into_bound(py)
-                    .into_any()
-            }
-            Err(e) => PyErr::from(PyExoError(e))
-                .into_value(py)
-                .into_bound(py)
-                .into_any(),
+        let arrays = run_dict(py, job.get(), k.len, k.series)?;
+        out.push(match outcome_to_py(py, arrays, k.result) {
+            Ok(d) => d.into_any(),
+            // Not raised: a failed run's exception stands in its slot.
+            Err(e) => e.into_value(py).into_bound(py).into_any(),
         });
     }
     Ok(out)
