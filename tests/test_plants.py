@@ -180,3 +180,11 @@ def test_a_registered_plant_is_named_by_scenarios() -> None:
 
 def _numpy_plant_for(scenario: Scenario) -> Builtin:
     return Builtin(scenario.plant_leg.build(), scenario.dt)
+
+
+def test_an_endless_state_from_the_plant_is_refused_not_drained() -> None:
+    import itertools
+
+    sc = Scenario.paper().replace(duration=0.01)
+    with pytest.raises(exoctl.PlantError, match="sequence of 4 real numbers"):
+        exoctl.simulate(sc, plant=Returns(itertools.count()))

@@ -74,9 +74,11 @@ pub fn reals<const N: usize>(
     if ob.is_instance_of::<pyo3::types::PyString>() {
         return Err(wrong());
     }
+    // At most N + 1 items are read: a huge or endless iterable is refused, not drained.
     let items: Vec<Bound<'_, PyAny>> = ob
         .try_iter()
         .map_err(|_| wrong())?
+        .take(N + 1)
         .collect::<PyResult<_>>()
         .map_err(|_| wrong())?;
     if items.len() != N {
