@@ -13,6 +13,7 @@
 //! - [`plant`]: the discrete model and a continuous RK4 plant; the paper's disturbance.
 //! - [`limits`]: actuator torque and rate limits, joint-range safe stop.
 //! - [`sim`]: the closed-loop runner, and batches of runs on every core (`parallel`).
+//! - [`summary`]: a run reduced to its metrics as it runs (no trace), alone or in batches.
 //! - `timing` (with `std`): per-step latency of a controller in a closed loop.
 //!
 //! The crate is `no_std` + `alloc` with default features off, so the controllers can run
@@ -50,6 +51,7 @@ pub mod math;
 pub mod plant;
 pub mod sim;
 mod simd;
+pub mod summary;
 #[cfg(feature = "std")]
 pub mod timing;
 
@@ -74,4 +76,5 @@ pub mod prelude {
         EveryStep, Job, JobController, Loop, MAX_STEPS, Recorder, RunOptions, Safety, Sample,
         Scenario, Trace, TraceSeries, Watch, run, simulate_batch,
     };
+    pub use crate::summary::{Outcome, Summary, SummaryRow, summarize, summarize_batch};
 }

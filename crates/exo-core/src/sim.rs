@@ -184,6 +184,12 @@ pub struct Sample {
 
 /// What a run keeps of its steps.
 pub trait Recorder {
+    /// Called by [`Job::run`] before [`Recorder::start`] with the job it runs, so that a
+    /// recorder can read the run's period or limits ([`Summary`](crate::summary::Summary)
+    /// does). Does nothing by default; [`run`] alone does not call it.
+    #[inline]
+    fn prepare(&mut self, _job: &Job) {}
+
     /// Called once before step 0 with the number of steps the run will have; may
     /// allocate (steps may not).
     ///
@@ -781,6 +787,7 @@ impl Job {
         options: RunOptions<'_>,
     ) -> Result<(), Error> {
         let sc = &self.scenario;
+        recorder.prepare(self);
         let spec = Loop {
             reference: &self.reference,
             x0: sc.x0,
