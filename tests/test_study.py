@@ -306,15 +306,17 @@ def test_canonical_toml_is_toml_and_independent_of_key_order() -> None:
 
 
 def test_row_metrics_match_exoctl_metrics() -> None:
+    # The core reduces the run as it goes (tests/test_summary.py checks every column).
     sc = exoctl.Scenario.paper().replace(limits=exoctl.LimitsSpec.exoskeleton())
     res = exoctl.simulate(sc)
     (row,) = engine.run_chunk([sc])
     summary = exoctl.metrics.summarize(res)
-    assert row["hip_rmse"] == summary.hip_rmse and row["knee_mte"] == summary.knee_max
-    assert row["knee_chattering"] == summary.knee_chattering
-    assert row["knee_rmse_paper"] == float(exoctl.metrics.rmse(res.e[1:, 1:])[0])
+    near = lambda x: pytest.approx(x, rel=1e-12)  # noqa: E731
+    assert row["hip_rmse"] == near(summary.hip_rmse) and row["knee_mte"] == summary.knee_max
+    assert row["knee_chattering"] == near(summary.knee_chattering)
+    assert row["knee_rmse_paper"] == near(float(exoctl.metrics.rmse(res.e[1:, 1:])[0]))
     assert row["hip_late_max"] == float(np.abs(res.e[0, 1500:]).max())
-    assert row["knee_energy"] == float(np.sum(np.abs(res.tau[1] * res.qd[1])) * sc.dt)
+    assert row["knee_energy"] == near(float(np.sum(np.abs(res.tau[1] * res.qd[1])) * sc.dt))
     assert row["hip_peak_dtau"] == float(np.abs(np.diff(res.tau[0])).max() / sc.dt)
     assert 0.0 < row["saturated"] < 1.0  # AFOFTSMC's first steps hit the profile's limits
     assert row["outcome"] == "ok" and row["stop_step"] == -1
@@ -361,8 +363,8 @@ def test_small_study_table_resume_and_changes(tmp_path: Path) -> None:
     j = 5
     study = exoctl.Study.load(path)
     sc = exoctl.Scenario.from_dict(study.run_doc(study.run_values(j)))
-    assert (
-        t.column("knee_rmse")[j].as_py() == exoctl.metrics.summarize(exoctl.simulate(sc)).knee_rmse
+    assert t.column("knee_rmse")[j].as_py() == pytest.approx(
+        exoctl.metrics.summarize(exoctl.simulate(sc)).knee_rmse, rel=1e-12
     )
 
     again = exoctl.run_study(path)
@@ -412,7 +414,7 @@ def test_summary_keep_traces_and_duplicates(tmp_path: Path) -> None:
     with np.load(kept[0]) as z:
         j = int(kept[0].stem.split("_")[1])
         e = z["q_ref"] - z["q"]
-        assert float(exoctl.metrics.rmse(e)[1]) == df.knee_rmse[j]
+        assert float(exoctl.metrics.rmse(e)[1]) == pytest.approx(df.knee_rmse[j], rel=1e-12)
 
 
 def test_replicates_without_draws_run_once(tmp_path: Path) -> None:

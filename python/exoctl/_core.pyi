@@ -17,6 +17,8 @@ __all__ = [
     "MAX_MEMORY",
     "MAX_STEPS",
     "MAX_SUBSTEPS",
+    "METRIC_COLUMNS",
+    "OUTCOMES",
     "PLANTS",
     "ConfigError",
     "Controller",
@@ -43,6 +45,8 @@ __all__ = [
     "simulate_batch",
     "step_latencies",
     "steps_for",
+    "summarize",
+    "summarize_batch",
 ]
 
 __version__: str
@@ -62,6 +66,10 @@ CONTROLLERS: list[str]
 PLANTS: list[str]
 #: Disturbance kinds.
 DISTURBANCES: list[str]
+#: The columns of a metrics-mode row, ``(name, unit, description)``, in order.
+METRIC_COLUMNS: list[tuple[str, str, str]]
+#: How a metrics-mode run can end (besides ``"error"``: it could not start).
+OUTCOMES: list[str]
 
 _Array = NDArray[np.float64]
 _ParamValue = float | list[float] | int | str
@@ -372,6 +380,15 @@ def simulate(job: Job, *, plant: _Plant | None = None) -> dict[str, _Array]:
 
 def simulate_batch(jobs: Sequence[Job]) -> list[dict[str, _Array] | ExoError]:
     """Run every job on every core; a failed run's exception in its slot (not raised)."""
+
+def summarize(job: Job, *, plant: _Plant | None = None) -> dict[str, Any]:
+    """Run `job` in metrics mode (no trace): ``metrics`` (``METRIC_COLUMNS`` order),
+    ``outcome``, ``stop_step``, ``steps``, ``error``."""
+
+def summarize_batch(jobs: Sequence[Job]) -> dict[str, Any]:
+    """``summarize`` of every job on every core: ``metrics`` of shape
+    ``(len(jobs), len(METRIC_COLUMNS))``, ``outcome`` and ``error`` lists, ``stop_step``
+    and ``steps`` int64 arrays."""
 
 def step_latencies(job: Job, repeats: int = 1) -> _Array:
     """Wall time of each ``Controller::step`` of `job`'s closed loop, ns (Rust-side clock,

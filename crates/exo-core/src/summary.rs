@@ -140,6 +140,16 @@ pub enum Outcome {
     JointLimit,
 }
 
+impl SummaryRow {
+    /// The step at which a run that did not finish stopped (the `step` of its error).
+    pub fn stop_step(&self) -> Option<usize> {
+        match self.stop {
+            Some(Error::Diverged { step, .. } | Error::JointLimit { step, .. }) => Some(step),
+            _ => None,
+        }
+    }
+}
+
 impl Outcome {
     /// The names of the outcomes, in declaration order.
     pub const NAMES: [&'static str; 3] = ["ok", "diverged", "joint_limit"];
@@ -157,8 +167,9 @@ pub struct SummaryRow {
     pub values: [f64; COLUMNS],
     /// How the run ended.
     pub outcome: Outcome,
-    /// The step at which a run that did not finish stopped (the `step` of its error).
-    pub stop_step: Option<usize>,
+    /// What stopped a run that did not finish ([`Error::Diverged`] or
+    /// [`Error::JointLimit`]).
+    pub stop: Option<Error>,
     /// The steps recorded: every step of a finished run, those before `stop_step` else.
     pub steps: usize,
 }
@@ -348,16 +359,16 @@ impl Summary {
     /// # Errors
     /// Any other error of the run (interrupted, the plant failed, bad input), unchanged.
     pub fn finish(&self, result: Result<(), Error>) -> Result<SummaryRow, Error> {
-        let (outcome, stop_step) = match result {
+        let (outcome, stop) = match result {
             Ok(()) => (Outcome::Ok, None),
-            Err(Error::Diverged { step, .. }) => (Outcome::Diverged, Some(step)),
-            Err(Error::JointLimit { step, .. }) => (Outcome::JointLimit, Some(step)),
+            Err(e @ Error::Diverged { .. }) => (Outcome::Diverged, Some(e)),
+            Err(e @ Error::JointLimit { .. }) => (Outcome::JointLimit, Some(e)),
             Err(e) => return Err(e),
         };
         Ok(SummaryRow {
             values: self.values(),
             outcome,
-            stop_step,
+            stop,
             steps: self.len,
         })
     }
@@ -484,7 +495,7 @@ mod tests {
         }
         // k = 1 (rate: |−1 − 1| = 2), k = 2 and 3 (torque 2).
         assert_eq!(row.values[COLUMNS - 1], 0.75);
-        assert_eq!((row.outcome, row.stop_step, row.steps), (Outcome::Ok, None, 4));
+        assert_eq!((row.outcome, row.stop_step(), row.steps), (Outcome::Ok, None, 4));
     }
 
     #[test]
@@ -492,7 +503,7 @@ mod tests {
         let one = hand_run(1)
             .finish(Err(Error::Diverged { step: 1, t: 0.5 }))
             .unwrap();
-        assert_eq!((one.outcome, one.stop_step, one.steps), (Outcome::Diverged, Some(1), 1));
+        assert_eq!((one.outcome, one.stop_step(), one.steps), (Outcome::Diverged, Some(1), 1));
         assert_eq!(one.values[0], 3.0);
         assert_eq!(one.values[2], 3.0);
         for i in [3, 4, 5, 6, 8, 9] {
@@ -506,7 +517,7 @@ mod tests {
                 q: 1.0,
             }))
             .unwrap();
-        assert_eq!(none.outcome, Outcome::JointLimit);
+        assert_eq!((none.outcome, none.stop_step()), (Outcome::JointLimit, Some(0)));
         assert!(none.values.iter().all(|v| v.is_nan()));
         let stopped = hand_run(2).finish(Err(Error::Interrupted { step: 2, t: 1.0 }));
         assert!(matches!(stopped, Err(Error::Interrupted { .. })));

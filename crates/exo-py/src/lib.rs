@@ -34,7 +34,7 @@ mod _core {
     use crate::sim::{
         batch_threads, check_controller, check_disturbance, check_limits, check_plant,
         controller_defaults, disturbance_series, exoskeleton_limits, integrate, simulate,
-        simulate_batch, step_latencies, steps_for,
+        simulate_batch, step_latencies, steps_for, summarize, summarize_batch,
     };
 
     #[pymodule_init]
@@ -55,6 +55,9 @@ mod _core {
         m.add("CONTROLLERS", ControllerConfig::NAMES.to_vec())?;
         m.add("PLANTS", PlantKind::NAMES.to_vec())?;
         m.add("DISTURBANCES", Disturbance::NAMES.to_vec())?;
+        // A study's metric columns `(name, unit, description)` and run outcomes.
+        m.add("METRIC_COLUMNS", sim::metric_columns())?;
+        m.add("OUTCOMES", exo_core::summary::Outcome::NAMES.to_vec())?;
         Ok(())
     }
 }

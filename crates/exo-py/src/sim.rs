@@ -4,6 +4,7 @@
 use std::sync::atomic::Ordering;
 
 use exo_core::prelude::*;
+use exo_core::summary;
 use numpy::ndarray::Array2;
 use numpy::{IntoPyArray, PyArray2, PyReadonlyArray2};
 use pyo3::exceptions::PyKeyboardInterrupt;
@@ -250,33 +251,21 @@ fn outcome_to_py<'py>(
     }
 }
 
-/// Runs one job entirely in Rust: on its built-in plant with the GIL released, or, with
-/// `plant`, on that Python object (`reset(x0)`, `step(tau) -> x`) with the GIL held.
-/// The same runner in both cases: finite checks, limits, joint-range stop, Ctrl-C.
-#[pyfunction]
-#[pyo3(signature = (job, *, plant = None))]
-pub fn simulate<'py>(
-    py: Python<'py>,
-    job: Bound<'py, PyJob>,
-    plant: Option<Bound<'py, PyAny>>,
-) -> PyResult<Bound<'py, PyDict>> {
-    let pj = job.get();
-    let core = pj.job();
-    let Some(plant) = plant.filter(|p| !p.is_none()) else {
-        let (trace, result) = enter_core(py, |stop| {
-            let mut trace = Trace::default();
-            let mut watch = stop;
-            let result = core.run(
-                &mut trace,
-                RunOptions {
-                    plant: None,
-                    watch: Some(&mut watch),
-                },
-            );
-            (trace, result)
-        })?;
-        return outcome_to_py(py, trace_to_dict(py, pj, trace)?, result);
-    };
+/// How a run on a Python plant ended: as the runner says, or with the plant's own
+/// exception at a step.
+enum PlantRun {
+    Finished(Result<(), exo_core::Error>),
+    Raised { step: usize, t: f64, cause: PyErr },
+}
+
+/// Runs `core` on the Python object `plant` (`reset(x0)`, `step(tau) -> x`) into
+/// `recorder`, with the GIL held and Ctrl-C checked every step (raised as the error).
+fn run_on_python_plant<R: Recorder>(
+    py: Python<'_>,
+    core: &Job,
+    plant: Bound<'_, PyAny>,
+    recorder: &mut R,
+) -> PyResult<PlantRun> {
     let mut plant = PyPlant::new(plant, core.scenario().dt)?;
     let mut interrupt: Option<PyErr> = None;
     let mut watch = EveryStep(|_| match py.check_signals() {
@@ -286,9 +275,8 @@ pub fn simulate<'py>(
             false
         }
     });
-    let mut trace = Trace::default();
     let result = core.run(
-        &mut trace,
+        recorder,
         RunOptions {
             plant: Some(&mut plant),
             watch: Some(&mut watch),
@@ -303,11 +291,187 @@ pub fn simulate<'py>(
             if cause.is_instance_of::<PyKeyboardInterrupt>(py) {
                 return Err(cause);
             }
+            Ok(PlantRun::Raised { step, t, cause })
+        }
+        (result, _) => Ok(PlantRun::Finished(result)),
+    }
+}
+
+/// Runs `core` on its built-in plant into `recorder`, with the GIL released.
+fn run_in_core<R: Recorder + Send>(
+    py: Python<'_>,
+    core: &Job,
+    mut recorder: R,
+) -> PyResult<(R, Result<(), exo_core::Error>)> {
+    enter_core(py, |stop| {
+        let mut watch = stop;
+        let result = core.run(
+            &mut recorder,
+            RunOptions {
+                plant: None,
+                watch: Some(&mut watch),
+            },
+        );
+        (recorder, result)
+    })
+}
+
+/// Runs one job entirely in Rust: on its built-in plant with the GIL released, or, with
+/// `plant`, on that Python object (`reset(x0)`, `step(tau) -> x`) with the GIL held.
+/// The same runner in both cases: finite checks, limits, joint-range stop, Ctrl-C.
+#[pyfunction]
+#[pyo3(signature = (job, *, plant = None))]
+pub fn simulate<'py>(
+    py: Python<'py>,
+    job: Bound<'py, PyJob>,
+    plant: Option<Bound<'py, PyAny>>,
+) -> PyResult<Bound<'py, PyDict>> {
+    let pj = job.get();
+    let core = pj.job();
+    let Some(plant) = plant.filter(|p| !p.is_none()) else {
+        let (trace, result) = run_in_core(py, core, Trace::default())?;
+        return outcome_to_py(py, trace_to_dict(py, pj, trace)?, result);
+    };
+    let mut trace = Trace::default();
+    match run_on_python_plant(py, core, plant, &mut trace)? {
+        PlantRun::Raised { step, t, cause } => {
             let partial = trace_to_dict(py, pj, trace)?;
             Err(plant_error(py, step, t, cause, partial))
         }
-        (result, _) => outcome_to_py(py, trace_to_dict(py, pj, trace)?, result),
+        PlantRun::Finished(result) => outcome_to_py(py, trace_to_dict(py, pj, trace)?, result),
     }
+}
+
+/// The `(name, unit, description)` of every column of a summary row, in order: the
+/// core's one list, which `exoctl.study` reads.
+pub fn metric_columns() -> Vec<(String, &'static str, String)> {
+    (0..summary::COLUMNS)
+        .filter_map(summary::column)
+        .map(|(joint, m)| match joint {
+            Some(j) => (
+                format!("{j}_{}", m.name),
+                m.unit,
+                format!("{j}: {}", m.description),
+            ),
+            None => (m.name.to_owned(), m.unit, m.description.to_owned()),
+        })
+        .collect()
+}
+
+/// `outcome` of a run that failed otherwise than by diverging or reaching its joint
+/// limit (a controller that cannot be built, an interrupted run).
+const OUTCOME_ERROR: &str = "error";
+
+/// One summarized run as `summarize` and `summarize_batch` report it: its metrics (NaN
+/// for a failed run), outcome, stop step (-1 if none), steps recorded and message.
+struct Reduced {
+    values: [f64; summary::COLUMNS],
+    outcome: &'static str,
+    stop_step: i64,
+    steps: i64,
+    error: String,
+}
+
+impl From<Result<SummaryRow, exo_core::Error>> for Reduced {
+    fn from(row: Result<SummaryRow, exo_core::Error>) -> Self {
+        let count = |n: usize| i64::try_from(n).unwrap_or(i64::MAX);
+        match row {
+            Ok(r) => Self {
+                values: r.values,
+                outcome: r.outcome.name(),
+                stop_step: r.stop_step().map_or(-1, count),
+                steps: count(r.steps),
+                error: r.stop.as_ref().map(ToString::to_string).unwrap_or_default(),
+            },
+            Err(e) => Self {
+                values: [f64::NAN; summary::COLUMNS],
+                outcome: OUTCOME_ERROR,
+                stop_step: -1,
+                steps: 0,
+                error: e.to_string(),
+            },
+        }
+    }
+}
+
+/// Runs one job in metrics mode: no trace is kept, the run is reduced as it runs to the
+/// row of `METRIC_COLUMNS` (exo_core's `Summary`). On its built-in plant with the GIL
+/// released, or on the Python object `plant` as `simulate` does.
+///
+/// Returns a dict: `metrics` (float64, one value per column; each window over the steps
+/// recorded, NaN where it is empty), `outcome` (`"ok"`, `"diverged"`, `"joint_limit"`,
+/// or `"error"` for a run that could not start), `stop_step` (-1 for a finished run),
+/// `steps` (recorded) and `error` (the stop's message, `""` for ok). A diverged or
+/// stopped run is returned, not raised; the plant's own exception raises `PlantError`
+/// whose `partial` is this dict for the steps done.
+#[pyfunction]
+#[pyo3(signature = (job, *, plant = None))]
+pub fn summarize<'py>(
+    py: Python<'py>,
+    job: Bound<'py, PyJob>,
+    plant: Option<Bound<'py, PyAny>>,
+) -> PyResult<Bound<'py, PyDict>> {
+    let core = job.get().job();
+    let Some(plant) = plant.filter(|p| !p.is_none()) else {
+        let (s, result) = run_in_core(py, core, Summary::default())?;
+        return reduced_to_dict(py, s.finish(result).into());
+    };
+    let mut s = Summary::default();
+    match run_on_python_plant(py, core, plant, &mut s)? {
+        PlantRun::Raised { step, t, cause } => {
+            let partial = reduced_to_dict(py, s.finish(Ok(())).into())?;
+            partial.set_item("outcome", OUTCOME_ERROR)?;
+            Err(plant_error(py, step, t, cause, partial))
+        }
+        PlantRun::Finished(result) => reduced_to_dict(py, s.finish(result).into()),
+    }
+}
+
+fn reduced_to_dict(py: Python<'_>, r: Reduced) -> PyResult<Bound<'_, PyDict>> {
+    let d = PyDict::new(py);
+    d.set_item("metrics", r.values.to_vec().into_pyarray(py))?;
+    d.set_item("outcome", r.outcome)?;
+    d.set_item("stop_step", r.stop_step)?;
+    d.set_item("steps", r.steps)?;
+    d.set_item("error", r.error)?;
+    Ok(d)
+}
+
+/// Runs many jobs in metrics mode on every core (the core's batch, each run reduced by a
+/// `Summary` as it runs: no trace kept, so any number of runs fits), with the GIL
+/// released for the whole batch; Ctrl-C stops every run within about a step and raises
+/// KeyboardInterrupt. Each row is bit-identical to `summarize` of its job.
+///
+/// Returns a dict of the columns of `summarize`, one entry per job in input order:
+/// `metrics` (float64, shape `(len(jobs), len(METRIC_COLUMNS))`), `outcome` and `error`
+/// (lists of str), `stop_step` and `steps` (int64 arrays).
+#[pyfunction]
+pub fn summarize_batch<'py>(
+    py: Python<'py>,
+    jobs: Vec<Bound<'py, PyJob>>,
+) -> PyResult<Bound<'py, PyDict>> {
+    let core: Vec<&Job> = jobs.iter().map(|j| j.get().job()).collect();
+    let rows = enter_core(py, |stop| summary::summarize_batch(&core, stop))?;
+    let n = rows.len();
+    let mut values = Vec::with_capacity(n * summary::COLUMNS);
+    let (mut outcome, mut error) = (Vec::with_capacity(n), Vec::with_capacity(n));
+    let (mut stop_step, mut steps) = (Vec::with_capacity(n), Vec::with_capacity(n));
+    for r in rows.into_iter().map(Reduced::from) {
+        values.extend_from_slice(&r.values);
+        outcome.push(r.outcome);
+        error.push(r.error);
+        stop_step.push(r.stop_step);
+        steps.push(r.steps);
+    }
+    let metrics = Array2::from_shape_vec((n, summary::COLUMNS), values)
+        .map_err(|e| config_error(py, format!("internal shape error: {e}")))?;
+    let d = PyDict::new(py);
+    d.set_item("metrics", metrics.into_pyarray(py))?;
+    d.set_item("outcome", outcome)?;
+    d.set_item("stop_step", stop_step.into_pyarray(py))?;
+    d.set_item("steps", steps.into_pyarray(py))?;
+    d.set_item("error", error)?;
+    Ok(d)
 }
 
 /// What a batch keeps of each run: the series that depend on the run (time and the

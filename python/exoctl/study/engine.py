@@ -1,19 +1,24 @@
 """Runs of a study reduced to rows: the row schema and the one function that executes runs.
 
-:func:`run_chunk` is the only place a study runs simulations. Today it calls
-:func:`exoctl.simulate_batch` (the core's multi-core batch, traces kept for the chunk only)
-and computes the indicators with :mod:`exoctl.metrics`; a metrics-only mode of the core
-can replace its body without changing anything else, since every consumer reads
-:data:`SCHEMA`.
+:func:`run_chunk` is the only place a study runs simulations: the core's batch in metrics
+mode (``exoctl._core.summarize_batch``), which reduces each run to its row as it runs and
+keeps no trace, so a chunk's memory does not grow with the runs' length. The metric
+columns, their units and their windows are defined once, in the core
+(``exo_core::summary``); :data:`METRIC_COLUMNS` reads them from ``_core.METRIC_COLUMNS``.
 
 Windows (``e = q_ref - q``, samples ``k = 0..N-1`` at ``t_k = k T``):
 
 - ``*_rmse``, ``*_mae``, ``*_mte``: exoctl's window, every sample ``k = 0..N-1``
-  (:mod:`exoctl.metrics`; ``e(0)`` is the initial error);
+  (as :mod:`exoctl.metrics` computes them on a trace; ``e(0)`` is the initial error);
 - ``*_rmse_paper`` ...: the paper's sums start at ``k = 1``; exoctl does not record
   ``x(N)``, so these use ``k = 1..N-1`` (the initial error left out);
 - ``*_late_max``: ``max |e(k)|`` over ``t_k >= duration / 2`` (1.5 s of the paper's 3 s),
-  after the initial error has decayed (the quantity of ``scripts/sweep_memory.py``'s rule).
+  after the initial error has decayed (the quantity of ``scripts/sweep_memory.py``'s rule);
+- ``saturated``: the fraction of steps at which a joint's delivered torque is at its
+  torque limit (to 1e-12 relative) or its change at the rate limit (to 1e-9).
+
+They agree with :mod:`exoctl.metrics` on the run's trace to about 1e-15 relative (the sums
+are accumulated in another order); ``tests/test_summary.py`` checks 1e-12.
 """
 
 from __future__ import annotations
@@ -28,9 +33,9 @@ from typing import Any
 
 import numpy as np
 
-from exoctl import metrics
+from exoctl import _core
 
-__all__ = ["METRICS", "OUTCOMES", "SCHEMA", "Column", "execute", "row_metrics", "run_chunk"]
+__all__ = ["METRICS", "OUTCOMES", "SCHEMA", "Column", "execute", "run_chunk"]
 
 #: ``outcome`` values: the run finished, produced non-finite numbers, left its joint
 #: range (stopped safely), or its scenario does not build.
@@ -56,36 +61,9 @@ class Column:
     dtype: str = "float64"
 
 
-def _joint_columns() -> list[Column]:
-    out = []
-    per_joint = [
-        ("rmse", "rad", "RMSE of q_ref - q over k = 0..N-1 (exoctl's window)"),
-        ("mae", "rad", "mean |q_ref - q| over k = 0..N-1"),
-        ("mte", "rad", "max |q_ref - q| over k = 0..N-1 (Table 1's MTE)"),
-        ("rmse_paper", "rad", "RMSE over k = 1..N-1 (the paper's sum from k = 1; no e(0))"),
-        ("mae_paper", "rad", "mean |e| over k = 1..N-1"),
-        ("mte_paper", "rad", "max |e| over k = 1..N-1"),
-        ("late_max", "rad", "max |e| over t >= duration / 2"),
-        ("peak_tau", "N·m", "max |tau(k)|"),
-        ("peak_dtau", "N·m/s", "max |tau(k) - tau(k-1)| / T"),
-        ("chattering", "N·m per step", "mean |tau(k) - tau(k-1)| over k = 1..N-1"),
-        ("energy", "J", "actuator energy sum_k |tau(k) qd(k)| T (ZOH torque, step-start speed)"),
-    ]
-    for joint in ("hip", "knee"):
-        for key, unit, text in per_joint:
-            out.append(Column(f"{joint}_{key}", unit, f"{joint}: {text}"))
-    return out
-
-
-#: The metric columns, in table order (NaN for a run whose outcome is not ``ok``).
-METRIC_COLUMNS: tuple[Column, ...] = (
-    *_joint_columns(),
-    Column(
-        "saturated",
-        "1",
-        "fraction of steps with a joint at its torque or torque-rate limit (0 without limits)",
-    ),
-)
+#: The metric columns, in table order (NaN for a run whose outcome is not ``ok``): the
+#: core's list, ``(name, unit, description)`` each.
+METRIC_COLUMNS: tuple[Column, ...] = tuple(Column(*c) for c in _core.METRIC_COLUMNS)
 #: Metric names.
 METRICS = tuple(c.name for c in METRIC_COLUMNS)
 
@@ -117,63 +95,24 @@ def _nan_row(outcome: str, stop_step: int, error: str) -> dict[str, Any]:
     return row
 
 
-def _saturated(tau: np.ndarray, dt: float, limits: Any) -> float:
-    hit = np.zeros(tau.shape[1], dtype=bool)
-    # The recorded torque is the delivered one; at a limit it equals the limit exactly,
-    # up to the rounding of the rate limit's tau(k-1) + max_rate * T.
-    if limits.max_torque is not None:
-        cap = np.asarray(limits.max_torque)[:, None]
-        hit |= np.any(np.abs(tau) >= cap * (1.0 - 1e-12), axis=0)
-    if limits.max_rate is not None:
-        cap = np.asarray(limits.max_rate)[:, None] * dt
-        hit[1:] |= np.any(np.abs(np.diff(tau, axis=1)) >= cap * (1.0 - 1e-9), axis=0)
-    return float(np.mean(hit))
-
-
-def row_metrics(result: Any) -> dict[str, Any]:
-    """The metric columns of one finished run.
-
-    Parameters
-    ----------
-    result : exoctl.Result
-        Needs N >= 2 samples.
-
-    Returns
-    -------
-    dict
-        :data:`METRICS` keys, ``outcome = "ok"``.
-    """
-    sc = result.scenario
-    e, tau, dt = result.e, result.tau, sc.dt
-    n = e.shape[1]
-    late = e[:, math.ceil(n / 2) :]
-    cols = {
-        "rmse": metrics.rmse(e),
-        "mae": metrics.mae(e),
-        "mte": metrics.max_error(e),
-        "rmse_paper": metrics.rmse(e[:, 1:]),
-        "mae_paper": metrics.mae(e[:, 1:]),
-        "mte_paper": metrics.max_error(e[:, 1:]),
-        "late_max": metrics.max_error(late),
-        "peak_tau": metrics.peak_torque(tau),
-        "peak_dtau": np.max(np.abs(np.diff(tau, axis=1)), axis=1) / dt,
-        "chattering": metrics.chattering(tau),
-        "energy": np.sum(np.abs(tau * result.qd), axis=1) * dt,
-    }
-    row: dict[str, Any] = {}
-    for j, joint in enumerate(("hip", "knee")):
-        for key, values in cols.items():
-            row[f"{joint}_{key}"] = float(values[j])
-    row["saturated"] = _saturated(tau, dt, sc.limits)
-    row.update(outcome="ok", stop_step=-1, error="")
-    return row
+def _metric_row(metrics: np.ndarray, outcome: str, stop_step: int, error: str) -> dict[str, Any]:
+    if outcome == "ok":
+        row: dict[str, Any] = dict(zip(METRICS, metrics.tolist(), strict=True))
+        row.update(outcome=outcome, stop_step=-1, error="")
+        return row
+    if outcome not in OUTCOMES:  # the core's "error": the run could not start
+        return _nan_row("config_error", -1, error)
+    return _nan_row(outcome, stop_step, error)
 
 
 def run_chunk(scenarios: Sequence[Any]) -> list[dict[str, Any]]:
-    """Run scenarios and reduce each to its row of :data:`RUN_COLUMNS`.
+    """Run scenarios in the core's metrics mode and reduce each to its row of
+    :data:`RUN_COLUMNS`.
 
-    The only function of the study layer that simulates. Memory is that of one chunk's
-    traces (about 340 KB per 3 s run), freed when it returns.
+    The only function of the study layer that simulates. Runs on core plants go to
+    ``_core.summarize_batch`` (every core, GIL released); runs on Python plants (OpenSim)
+    go one after another through ``_core.summarize`` with their plant object. No trace
+    is kept: memory is a few hundred bytes per run besides the scenarios.
 
     Parameters
     ----------
@@ -185,20 +124,31 @@ def run_chunk(scenarios: Sequence[Any]) -> list[dict[str, Any]]:
         One row per scenario, in order; a failed run has NaN metrics, its outcome, step
         and message.
     """
-    from exoctl import _core
-    from exoctl.simulation import simulate_batch
+    from exoctl import plants
+    from exoctl.simulation import job_for
 
-    rows = []
-    for out in simulate_batch(list(scenarios), on_error="return"):
-        if isinstance(out, _core.DivergenceError):
-            rows.append(_nan_row("diverged", int(out.step), str(out)))
-        elif isinstance(out, _core.JointLimitError):
-            rows.append(_nan_row("joint_limit", int(out.step), str(out)))
-        elif isinstance(out, _core.ExoError):
-            rows.append(_nan_row("config_error", -1, str(out)))
-        else:
-            rows.append(row_metrics(out))
-    return rows
+    rows: list[dict[str, Any] | None] = [None] * len(scenarios)
+    in_core: list[tuple[int, Any]] = []
+    for i, sc in enumerate(scenarios):
+        try:
+            job = job_for(sc)
+            entry = plants.get(sc.plant)
+            if entry.in_core:
+                in_core.append((i, job))
+            else:
+                out = _core.summarize(job, plant=entry.build(sc))
+                rows[i] = _metric_row(
+                    out["metrics"], out["outcome"], out["stop_step"], out["error"]
+                )
+        except _core.ExoError as exc:
+            rows[i] = _nan_row("config_error", -1, str(exc))
+        except OSError as exc:
+            rows[i] = _nan_row("config_error", -1, f"cannot read the reference: {exc}")
+    batch = _core.summarize_batch([job for _, job in in_core])
+    steps = batch["stop_step"].tolist()
+    for n, (i, _) in enumerate(in_core):
+        rows[i] = _metric_row(batch["metrics"][n], batch["outcome"][n], steps[n], batch["error"][n])
+    return [r for r in rows if r is not None]
 
 
 def node_id() -> str:
