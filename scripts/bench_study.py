@@ -1,18 +1,26 @@
-"""Study throughput side by side with today's raw batch, on this computer.
+"""Study throughput side by side with the core's batches, on this computer.
 
 Runs one Monte Carlo design (the paper's scenario, AFOFTSMC or CSMC, true-leg mass x
-U(0.8, 1.2), disturbance amplitude U(0, 10)) three ways in one process and prints runs
+U(0.8, 1.2), disturbance amplitude U(0, 10)) several ways in one process and prints runs
 per second of each:
 
-- ``simulate_batch``: ``exoctl.simulate_batch`` of the design's scenarios in batches of
-  ``--chunk`` runs (traces kept, nothing stored): the core's raw rate today;
+- ``core traces``: ``_core.simulate_batch`` of the design's jobs (built beforehand) in
+  batches of ``--chunk`` runs: the core's trace-keeping batch (every run's series kept
+  and returned as arrays), what a study ran before metrics mode;
+- ``core metrics``: ``_core.summarize_batch`` of the same jobs: the core's metrics-only
+  batch (each run reduced to its row as it runs, no trace);
+- ``simulate_batch``: ``exoctl.simulate_batch`` of the design's scenarios (jobs built,
+  traces kept and wrapped as Results, nothing stored);
 - ``study local``: ``exoctl.run_study`` with the local backend (planning, scenario
-  building, metrics, chunk files and the table included), fresh output directory;
-- ``study ray``: the same on a two-node Ray cluster started here on 127.0.0.1
+  and job building, the core's metrics batch, chunk files and the table included), fresh
+  output directory;
+- ``study ray (2 nodes)``: the same on a two-node Ray cluster started here on 127.0.0.1
   (``ray.cluster_utils.Cluster``, one CPU per node; cluster start-up not timed), if Ray
   is installed.
 
-The three alternate over ``--rounds`` rounds and the median time of each is kept.
+The paths alternate over ``--rounds`` rounds and the median time of each is kept. Then
+``exoctl.simulate`` of the design's first scenario is timed alone (``--single`` calls
+after one warm-up call, median), the reference cached as in any repeated use.
 
 Run from the repository root::
 
@@ -29,8 +37,11 @@ import tempfile
 import time
 from collections.abc import Callable
 from pathlib import Path
+from typing import Any
 
 import exoctl
+from exoctl import _core
+from exoctl.simulation import job_for
 from exoctl.study.spec import Study
 
 # The benchmark cluster lives on 127.0.0.1; Ray keeps loopback addresses with this switch,
@@ -52,15 +63,30 @@ def design(runs: int, chunk: int, controller: str) -> Study:
     )
 
 
-def raw_batch(study: Study, chunk: int) -> float:
-    """Seconds for simulate_batch over the design, in batches of `chunk`."""
-    scenarios = [
+def scenarios_of(study: Study) -> list[exoctl.Scenario]:
+    """The design's scenarios, in run order."""
+    return [
         exoctl.Scenario.from_dict(study.run_doc(study.run_values(j))) for j in range(study.n_runs)
     ]
+
+
+def chunked(batch: Callable[[list[Any]], object], items: list[Any], chunk: int) -> float:
+    """Seconds for `batch` over `items`, in calls of `chunk` items."""
     start = time.perf_counter()
-    for i in range(0, len(scenarios), chunk):
-        exoctl.simulate_batch(scenarios[i : i + chunk], on_error="return")
+    for i in range(0, len(items), chunk):
+        batch(items[i : i + chunk])
     return time.perf_counter() - start
+
+
+def single_run_ms(scenario: exoctl.Scenario, calls: int) -> float:
+    """Median wall time of ``exoctl.simulate(scenario)``, ms, after one warm-up call."""
+    exoctl.simulate(scenario)
+    walls = []
+    for _ in range(calls):
+        start = time.perf_counter()
+        exoctl.simulate(scenario)
+        walls.append(time.perf_counter() - start)
+    return 1e3 * statistics.median(walls)
 
 
 def timed_study(study: Study, **kwargs: object) -> float:
@@ -81,12 +107,19 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--rounds", type=int, default=3, help="interleaved rounds (median kept)")
     parser.add_argument("--controller", default="afoftsmc", choices=exoctl.scenario.CONTROLLERS)
     parser.add_argument("--no-ray", action="store_true", help="skip the Ray measurement")
+    parser.add_argument("--single", type=int, default=50, help="exoctl.simulate calls timed")
     parser.add_argument("--json", action="store_true")
     args = parser.parse_args(argv)
     study = design(args.runs, args.chunk, args.controller)
     timed_study(design(2, 2, args.controller))  # warm-up: first imports (pyarrow, pandas)
+    scenarios = scenarios_of(study)
+    jobs = [job_for(sc) for sc in scenarios]
     paths: dict[str, Callable[[], float]] = {
-        "simulate_batch": lambda: raw_batch(study, args.chunk),
+        "core traces": lambda: chunked(_core.simulate_batch, jobs, args.chunk),
+        "core metrics": lambda: chunked(_core.summarize_batch, jobs, args.chunk),
+        "simulate_batch": lambda: chunked(
+            lambda s: exoctl.simulate_batch(s, on_error="return"), scenarios, args.chunk
+        ),
         "study local": lambda: timed_study(study),
     }
     cluster = None
@@ -119,20 +152,27 @@ def main(argv: list[str] | None = None) -> int:
                 ray.shutdown()
             cluster.shutdown()
     rates = {name: args.runs / statistics.median(t) for name, t in times.items()}
+    single = single_run_ms(scenarios[0], args.single)
+    ratios = {
+        "core metrics / core traces": rates["core metrics"] / rates["core traces"],
+        "study local / core metrics": rates["study local"] / rates["core metrics"],
+    }
+    if "study ray (2 nodes)" in rates:
+        ratios["study ray / study local"] = rates["study ray (2 nodes)"] / rates["study local"]
     if args.json:
-        print(json.dumps(rates, indent=2))
+        doc = {"runs_per_second": rates, "ratios": ratios, "simulate_ms": single}
+        print(json.dumps(doc, indent=2))
         return 0
     print(
         f"{args.runs} runs of {args.controller} (3 s each), chunks of {args.chunk}, "
         f"{exoctl._core.batch_threads()} batch threads, median of {args.rounds} "
         f"interleaved rounds, load average {os.getloadavg()[0]:.1f}"
     )
-    base = rates["simulate_batch"]
     for name, rate in rates.items():
-        print(f"{name:<22} {rate:8.0f} runs/s  {rate / base:6.1%} of simulate_batch")
-    if "study ray (2 nodes)" in rates:
-        ratio = rates["study ray (2 nodes)"] / rates["study local"]
-        print(f"ray / local study: {ratio:.1%}")
+        print(f"{name:<22} {rate:8.0f} runs/s")
+    for name, ratio in ratios.items():
+        print(f"{name:<28} {ratio:6.1%}")
+    print(f"exoctl.simulate, one run   {single:6.2f} ms (median of {args.single})")
     return 0
 
 
