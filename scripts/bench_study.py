@@ -41,6 +41,7 @@ from typing import Any
 
 import exoctl
 from exoctl import _core
+from exoctl.scenario import Scenario
 from exoctl.simulation import job_for
 from exoctl.study.spec import Study
 
@@ -49,10 +50,13 @@ from exoctl.study.spec import Study
 os.environ.setdefault("RAY_ENABLE_WINDOWS_OR_OSX_CLUSTER", "0")
 
 
-def design(runs: int, chunk: int, controller: str) -> Study:
-    """The benchmark study: `runs` draws, chunks of `chunk` runs."""
+def design(runs: int, chunk: int, controller: str, duration: float | None = None) -> Study:
+    """The benchmark study: `runs` draws, chunks of `chunk` runs; the paper's scenario,
+    or with `duration` the paper's scenario shortened to it."""
+    base = "paper" if duration is None else Scenario.paper().replace(duration=duration).to_dict()
     return Study.from_dict(
         {
+            "base": base,
             "study": {"name": "bench", "seed": 1, "samples": runs, "chunk_size": chunk},
             "factors": [
                 {"field": "controller", "choice": [controller]},

@@ -27,6 +27,7 @@ import math
 import os
 import socket
 import sys
+import time
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
@@ -35,7 +36,17 @@ import numpy as np
 
 from exoctl import _core
 
-__all__ = ["METRICS", "OUTCOMES", "SCHEMA", "Column", "execute", "run_chunk"]
+__all__ = [
+    "METRICS",
+    "OUTCOMES",
+    "SCHEMA",
+    "Column",
+    "Prepared",
+    "execute",
+    "finish",
+    "prepare",
+    "run_chunk",
+]
 
 #: ``outcome`` values: the run finished, produced non-finite numbers, left its joint
 #: range (stopped safely), or its scenario does not build.
@@ -105,14 +116,75 @@ def _metric_row(metrics: np.ndarray, outcome: str, stop_step: int, error: str) -
     return _nan_row(outcome, stop_step, error)
 
 
+class Prepared:
+    """A chunk made ready to run: its scenarios' jobs built (the Python half of a chunk).
+
+    Attributes
+    ----------
+    rows : list of dict or None
+        One slot per run; filled already for a run that could not be built.
+    in_core : list of (int, Job)
+        Slots and jobs of runs on core plants (one ``summarize_batch``).
+    in_python : list of (int, Job, Scenario)
+        Runs on Python plants (OpenSim), run one after another.
+    seconds : float
+        Wall time spent preparing.
+    """
+
+    def __init__(self, n: int) -> None:
+        self.rows: list[dict[str, Any] | None] = [None] * n
+        self.in_core: list[tuple[int, Any]] = []
+        self.in_python: list[tuple[int, Any, Any]] = []
+        self.seconds = 0.0
+
+    def add(self, i: int, scenario: Any) -> None:
+        """Make slot `i`'s job from `scenario` (or its config_error row)."""
+        from exoctl import plants
+        from exoctl.simulation import job_for
+
+        try:
+            job = job_for(scenario)
+            if plants.get(scenario.plant).in_core:
+                self.in_core.append((i, job))
+            else:
+                self.in_python.append((i, job, scenario))
+        except _core.ExoError as exc:
+            self.rows[i] = _nan_row("config_error", -1, str(exc))
+        except OSError as exc:
+            self.rows[i] = _nan_row("config_error", -1, f"cannot read the reference: {exc}")
+
+    def run(self) -> list[dict[str, Any]]:
+        """Run the jobs in the core's metrics mode; every slot's row, in order."""
+        from exoctl import plants
+
+        rows = self.rows
+        for i, job, sc in self.in_python:
+            try:
+                out = _core.summarize(job, plant=plants.get(sc.plant).build(sc))
+            except _core.ExoError as exc:
+                rows[i] = _nan_row("config_error", -1, str(exc))
+            else:
+                rows[i] = _metric_row(
+                    out["metrics"], out["outcome"], out["stop_step"], out["error"]
+                )
+        batch = _core.summarize_batch([job for _, job in self.in_core])
+        steps = batch["stop_step"].tolist()
+        for n, (i, _) in enumerate(self.in_core):
+            rows[i] = _metric_row(
+                batch["metrics"][n], batch["outcome"][n], steps[n], batch["error"][n]
+            )
+        return [r for r in rows if r is not None]
+
+
 def run_chunk(scenarios: Sequence[Any]) -> list[dict[str, Any]]:
     """Run scenarios in the core's metrics mode and reduce each to its row of
     :data:`RUN_COLUMNS`.
 
-    The only function of the study layer that simulates. Runs on core plants go to
-    ``_core.summarize_batch`` (every core, GIL released); runs on Python plants (OpenSim)
-    go one after another through ``_core.summarize`` with their plant object. No trace
-    is kept: memory is a few hundred bytes per run besides the scenarios.
+    The only function of the study layer that simulates (with :class:`Prepared`, its two
+    halves). Runs on core plants go to ``_core.summarize_batch`` (every core, GIL
+    released); runs on Python plants (OpenSim) go one after another through
+    ``_core.summarize`` with their plant object. No trace is kept: memory is a few
+    hundred bytes per run besides the scenarios.
 
     Parameters
     ----------
@@ -124,31 +196,10 @@ def run_chunk(scenarios: Sequence[Any]) -> list[dict[str, Any]]:
         One row per scenario, in order; a failed run has NaN metrics, its outcome, step
         and message.
     """
-    from exoctl import plants
-    from exoctl.simulation import job_for
-
-    rows: list[dict[str, Any] | None] = [None] * len(scenarios)
-    in_core: list[tuple[int, Any]] = []
+    prepared = Prepared(len(scenarios))
     for i, sc in enumerate(scenarios):
-        try:
-            job = job_for(sc)
-            entry = plants.get(sc.plant)
-            if entry.in_core:
-                in_core.append((i, job))
-            else:
-                out = _core.summarize(job, plant=entry.build(sc))
-                rows[i] = _metric_row(
-                    out["metrics"], out["outcome"], out["stop_step"], out["error"]
-                )
-        except _core.ExoError as exc:
-            rows[i] = _nan_row("config_error", -1, str(exc))
-        except OSError as exc:
-            rows[i] = _nan_row("config_error", -1, f"cannot read the reference: {exc}")
-    batch = _core.summarize_batch([job for _, job in in_core])
-    steps = batch["stop_step"].tolist()
-    for n, (i, _) in enumerate(in_core):
-        rows[i] = _metric_row(batch["metrics"][n], batch["outcome"][n], steps[n], batch["error"][n])
-    return [r for r in rows if r is not None]
+        prepared.add(i, sc)
+    return prepared.run()
 
 
 def node_id() -> str:
@@ -159,10 +210,43 @@ def node_id() -> str:
     return f"local:{socket.gethostname()}:{os.getpid()}"
 
 
-def execute(docs: Sequence[Mapping[str, Any]]) -> dict[str, Any]:
-    """Build each scenario document and run the buildable ones through :func:`run_chunk`.
+def prepare(docs: Sequence[Mapping[str, Any]]) -> Prepared:
+    """Build each scenario document and its job: the first half of :func:`execute`.
 
-    The unit of work of every backend (a Ray task calls this in its worker).
+    Pure Python, so a local study prepares the next chunk in a thread while the core runs
+    this one with the GIL released.
+    """
+    from exoctl.scenario import Scenario
+
+    start = time.perf_counter()
+    prepared = Prepared(len(docs))
+    for i, doc in enumerate(docs):
+        try:
+            sc = Scenario.from_dict(doc, source="scenario")
+        except _core.ConfigError as exc:
+            prepared.rows[i] = _nan_row("config_error", -1, str(exc))
+        else:
+            prepared.add(i, sc)
+    prepared.seconds = time.perf_counter() - start
+    return prepared
+
+
+def finish(prepared: Prepared) -> dict[str, Any]:
+    """Run a prepared chunk: the second half of :func:`execute`, same result."""
+    start = time.perf_counter()
+    rows = prepared.run()
+    return {
+        "rows": rows,
+        "node": node_id(),
+        "wall_time": prepared.seconds + time.perf_counter() - start,
+    }
+
+
+def execute(docs: Sequence[Mapping[str, Any]]) -> dict[str, Any]:
+    """Build each scenario document and run the buildable ones in the core's metrics mode.
+
+    The unit of work of every backend (a Ray task calls this in its worker):
+    ``finish(prepare(docs))``.
 
     Parameters
     ----------
@@ -173,26 +257,6 @@ def execute(docs: Sequence[Mapping[str, Any]]) -> dict[str, Any]:
     -------
     dict
         ``rows`` (one per document, :data:`RUN_COLUMNS`), ``node`` (:func:`node_id`),
-        ``wall_time`` (s, the whole chunk).
+        ``wall_time`` (s, the whole chunk: preparing and running).
     """
-    import time
-
-    from exoctl import _core
-    from exoctl.scenario import Scenario
-
-    start = time.perf_counter()
-    rows: list[dict[str, Any] | None] = [None] * len(docs)
-    built, where = [], []
-    for i, doc in enumerate(docs):
-        try:
-            built.append(Scenario.from_dict(doc, source="scenario"))
-            where.append(i)
-        except _core.ConfigError as exc:
-            rows[i] = _nan_row("config_error", -1, str(exc))
-    for i, row in zip(where, run_chunk(built), strict=True):
-        rows[i] = row
-    return {
-        "rows": rows,
-        "node": node_id(),
-        "wall_time": time.perf_counter() - start,
-    }
+    return finish(prepare(docs))

@@ -25,6 +25,7 @@ import math
 import os
 import sys
 from collections.abc import Callable, Iterable, Iterator, Mapping, Sequence
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -34,7 +35,16 @@ import numpy as np
 from exoctl import __version__
 from exoctl._io import atomic_save, atomic_write
 from exoctl._validate import config_error
-from exoctl.study.engine import METRICS, RUN_COLUMNS, SCHEMA, Column, execute
+from exoctl.study.engine import (
+    METRICS,
+    RUN_COLUMNS,
+    SCHEMA,
+    Column,
+    Prepared,
+    execute,
+    finish,
+    prepare,
+)
 from exoctl.study.spec import Study, scenario_hash
 
 __all__ = ["BACKENDS", "CHUNK_FORMAT", "StudyResult", "run_study"]
@@ -95,8 +105,24 @@ def _chunk_files(chunks: Path) -> list[Path]:
 def _local(tasks: Iterable[_Task], address: str | None) -> Iterator[tuple[_Task, dict[str, Any]]]:
     if address is not None:
         raise config_error("--address is for the ray backend")
-    for task in tasks:
-        yield task, execute(task.docs)
+    todo = iter(tasks)
+
+    def ready() -> tuple[_Task, Prepared] | None:
+        task = next(todo, None)
+        return None if task is None else (task, prepare(task.docs))
+
+    # A pipeline of two: while the core runs a chunk on this thread (GIL released, Ctrl-C
+    # answered here), a thread builds the next chunk's scenarios and jobs, the Python
+    # half of a chunk, which would otherwise leave the cores idle.
+    pool = ThreadPoolExecutor(max_workers=1, thread_name_prefix="exoctl-study-prepare")
+    try:
+        pending = pool.submit(ready)
+        while (item := pending.result()) is not None:
+            pending = pool.submit(ready)
+            task, prepared = item
+            yield task, finish(prepared)
+    finally:
+        pool.shutdown(wait=False, cancel_futures=True)
 
 
 #: Ray replaces a loopback address by the machine's outward IP unless its "no cluster"
@@ -108,7 +134,7 @@ def _is_loopback(address: str | None) -> bool:
     return address is None or address.rsplit(":", 1)[0] in ("127.0.0.1", "localhost")
 
 
-def _ray(tasks: Sequence[_Task], address: str | None) -> Iterator[tuple[_Task, dict[str, Any]]]:
+def _ray(tasks: Iterable[_Task], address: str | None) -> Iterator[tuple[_Task, dict[str, Any]]]:
     if _is_loopback(address) and "ray" not in sys.modules:
         os.environ.setdefault(_RAY_LOOPBACK_ENV, "0")
     try:
@@ -131,12 +157,13 @@ def _ray(tasks: Sequence[_Task], address: str | None) -> Iterator[tuple[_Task, d
     remote = ray.remote(num_cpus=1, runtime_env={"env_vars": {"RAYON_NUM_THREADS": "1"}})(execute)
     inflight: dict[Any, _Task] = {}
     try:
-        todo = list(tasks)
+        todo = iter(tasks)
         limit = max(2, 2 * int(ray.cluster_resources().get("CPU", 1)))
-        while todo or inflight:
-            while todo and len(inflight) < limit:
-                task = todo.pop(0)
+        while True:
+            while len(inflight) < limit and (task := next(todo, None)) is not None:
                 inflight[remote.remote(task.docs)] = task
+            if not inflight:
+                break
             ready, _ = ray.wait(list(inflight), num_returns=1)
             for ref in ready:
                 yield inflight.pop(ref), ray.get(ref)
@@ -361,12 +388,14 @@ def run_study(
         if data is not None:
             done.update(h for h in data["hashes"] if h in positions)
     todo = [h for h in positions if h not in done]
-    first = {h: js[0] for h, js in positions.items()}
-    tasks = []
-    for i in range(0, len(todo), study.chunk_size):
-        group = tuple(todo[i : i + study.chunk_size])
-        docs = tuple(study.run_doc(values[first[h]]) for h in group)
-        tasks.append(_Task(_chunk_key(group), group, docs))
+
+    def tasks() -> Iterator[_Task]:
+        # Made as the backend asks for them: a chunk's scenario documents (a few KB per
+        # run) exist only while it is queued or running, not for the whole study at once.
+        for i in range(0, len(todo), study.chunk_size):
+            group = tuple(todo[i : i + study.chunk_size])
+            docs = tuple(study.run_doc(values[positions[h][0]]) for h in group)
+            yield _Task(_chunk_key(group), group, docs)
 
     reused = sum(len(positions[h]) for h in done)
     total_done = reused
@@ -375,7 +404,7 @@ def run_study(
         progress(total_done, n)
     nodes: dict[str, int] = {}
     try:
-        for task, result in _BACKENDS[backend](tasks, address):
+        for task, result in _BACKENDS[backend](tasks(), address):
             _write_chunk(chunks / f"{task.key}.json", task, result)
             nodes[result["node"]] = nodes.get(result["node"], 0) + 1
             k = sum(len(positions[h]) for h in task.hashes)
