@@ -125,7 +125,9 @@ pub fn column(i: usize) -> Option<(Option<&'static str>, &'static Metric)> {
     if i < JOINTS.len() * per_joint {
         Some((Some(JOINTS[i / per_joint]), &JOINT_METRICS[i % per_joint]))
     } else {
-        RUN_METRICS.get(i - JOINTS.len() * per_joint).map(|m| (None, m))
+        RUN_METRICS
+            .get(i - JOINTS.len() * per_joint)
+            .map(|m| (None, m))
     }
 }
 
@@ -490,12 +492,20 @@ mod tests {
             (1.0 + 2.0 + 2.0 + 1.0) * 0.5,
         ];
         for (i, w) in want.iter().enumerate() {
-            assert!(close(row.values[i], *w), "{:?}: {} vs {w}", column(i), row.values[i]);
+            assert!(
+                close(row.values[i], *w),
+                "{:?}: {} vs {w}",
+                column(i),
+                row.values[i]
+            );
             assert_eq!(row.values[11 + i], 0.0, "{:?}", column(11 + i));
         }
         // k = 1 (rate: |−1 − 1| = 2), k = 2 and 3 (torque 2).
         assert_eq!(row.values[COLUMNS - 1], 0.75);
-        assert_eq!((row.outcome, row.stop_step(), row.steps), (Outcome::Ok, None, 4));
+        assert_eq!(
+            (row.outcome, row.stop_step(), row.steps),
+            (Outcome::Ok, None, 4)
+        );
     }
 
     #[test]
@@ -503,7 +513,10 @@ mod tests {
         let one = hand_run(1)
             .finish(Err(Error::Diverged { step: 1, t: 0.5 }))
             .unwrap();
-        assert_eq!((one.outcome, one.stop_step(), one.steps), (Outcome::Diverged, Some(1), 1));
+        assert_eq!(
+            (one.outcome, one.stop_step(), one.steps),
+            (Outcome::Diverged, Some(1), 1)
+        );
         assert_eq!(one.values[0], 3.0);
         assert_eq!(one.values[2], 3.0);
         for i in [3, 4, 5, 6, 8, 9] {
@@ -517,7 +530,10 @@ mod tests {
                 q: 1.0,
             }))
             .unwrap();
-        assert_eq!((none.outcome, none.stop_step()), (Outcome::JointLimit, Some(0)));
+        assert_eq!(
+            (none.outcome, none.stop_step()),
+            (Outcome::JointLimit, Some(0))
+        );
         assert!(none.values.iter().all(|v| v.is_nan()));
         let stopped = hand_run(2).finish(Err(Error::Interrupted { step: 2, t: 1.0 }));
         assert!(matches!(stopped, Err(Error::Interrupted { .. })));
