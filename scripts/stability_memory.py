@@ -97,13 +97,11 @@ def limit_cycle_table(lengths: list[int]) -> None:
     cont, disc = base(), base("discrete")
     print(
         "| L | predicted f (Hz), hip / knee | predicted amplitude (rad), hip / knee "
-        f"| late max, continuous, hip / knee | late max, discrete, hip / knee |"
+        "| late max, continuous, hip / knee | late max, discrete, hip / knee |"
     )
     print("|---|---|---|---|---|")
     for n in lengths:
-        cycles = [
-            analysis.limit_cycle_amplitude(n, **loop_params(cont, j)) for j in range(2)
-        ]
+        cycles = [analysis.limit_cycle_amplitude(n, **loop_params(cont, j)) for j in range(2)]
         lc, ld = late(cont, n), late(disc, n)
         print(
             f"| {n} | {cycles[0][1]:.2f} / {cycles[1][1]:.2f} "

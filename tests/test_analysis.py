@@ -103,10 +103,10 @@ def test_describing_gain() -> None:
     # beta = 1 is the identity; otherwise the fundamental of |sin|^beta sgn(sin), by
     # quadrature.
     assert float(analysis.describing_gain(0.3, 1.0)) == pytest.approx(1.0)
-    theta = np.linspace(0, 2 * np.pi, 200_001)
+    theta = np.linspace(0, 2 * np.pi, 200_000, endpoint=False)
     a = 2e-3
     y = np.abs(a * np.sin(theta)) ** 0.6 * np.sign(np.sin(theta))
-    b1 = np.trapezoid(y * np.sin(theta), theta) / np.pi
+    b1 = 2 * np.mean(y * np.sin(theta))  # (1/pi) of the integral over one period
     assert float(analysis.describing_gain(a, 0.6)) == pytest.approx(b1 / a, rel=1e-6)
 
 

@@ -78,7 +78,7 @@ def describing_gain(amplitude: float | FloatArray, beta: float) -> FloatArray:
 
 def loop_gain(amplitude: float, *, c2: float, lam: float, beta: float, dt: float) -> float:
     """The linearised loop's gain ``K = n_beta A^(beta-1) c2 T^(1 - lambda)``."""
-    return float(describing_gain(amplitude, beta)) * c2 * dt ** (1.0 - lam)
+    return float(describing_gain(amplitude, beta)) * c2 * float(dt ** (1.0 - lam))
 
 
 def companion(gain: float, weights: FloatArray, *, c1: float, dt: float) -> FloatArray:
@@ -136,7 +136,8 @@ def surface_recursion(
     e = np.asarray(e, dtype=np.float64)
     phi = np.abs(e) ** beta * np.sign(e)
     frac = np.convolve(phi, gl_weights(lam, memory))[: len(e)]
-    return (1.0 - c1 * dt) * e - c2 * dt ** (1.0 - lam) * frac + np.asarray(r)
+    out: FloatArray = (1.0 - c1 * dt) * e - c2 * dt ** (1.0 - lam) * frac + np.asarray(r)
+    return out
 
 
 @dataclass(frozen=True)
