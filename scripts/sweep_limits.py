@@ -1,52 +1,60 @@
 """How each controller behaves behind actuator limits (issue: trustworthy under faults).
 
-Runs the paper's scenario for each controller with no limits, with the documented
-exoskeleton profile (``LimitsSpec.exoskeleton()``: 100 N·m, 1e4 N·m/s, joint range) and
-with a tighter 40 N·m / 2e3 N·m/s profile, and prints the usual error and torque columns
-plus the share of steps at the torque limit. Run from the repository root::
+A thin wrapper over the study ``examples/studies/limits.toml``: the paper's scenario for
+each controller with no limits, with the documented exoskeleton profile
+(``LimitsSpec.exoskeleton()``: 100 N·m, 1e4 N·m/s, joint range) and with a tighter
+40 N·m / 2e3 N·m/s profile. It runs the study (``exoctl study run``'s one loop) and prints
+its table as docs/reliability.md quotes it: errors (rad), peak torques (N·m) and the
+share of steps with a joint at its torque or torque-rate limit (the study's
+``saturated``). Needs ``exoctl[study]``. Run from the repository root::
 
-    python scripts/sweep_limits.py [--plant continuous|discrete]
+    python scripts/sweep_limits.py [--out DIR]
 """
 
 from __future__ import annotations
 
 import argparse
 import sys
-
-import numpy as np
+import tempfile
+from pathlib import Path
 
 import exoctl
-from _sweep import run_table
-from exoctl import LimitsSpec
 
-TIGHT = LimitsSpec(max_torque=(40.0, 40.0), max_rate=(2e3, 2e3))
+STUDY = Path(__file__).resolve().parents[1] / "examples" / "studies" / "limits.toml"
+NAMES = {"csmc": "CSMC", "ftsmc": "FTSMC", "afoftsmc": "AFOFTSMC"}
+PROFILES = {"none": "none", "exoskeleton": "exoskeleton", "tight": "40 N·m, 2e3 N·m/s"}
+
+
+def fmt(x: float) -> str:
+    """Three significant digits; small errors in scientific notation."""
+    return f"{x:.2e}" if abs(x) < 1e-3 else f"{x:.3g}"
+
+
+def print_table(result: exoctl.StudyResult) -> None:
+    """The study's rows as docs/reliability.md's Markdown table, in design order."""
+    print(
+        "| controller | limits | hip RMSE | knee RMSE | knee MTE | peak hip / knee torque "
+        "| steps at a torque or rate limit | outcome |"
+    )
+    print("|---|---|---|---|---|---|---|---|")
+    for row in result.to_pandas().itertuples(index=False):
+        r = row._asdict()
+        sat = "—" if r["limits"] == "none" else f"{100 * r['saturated']:.2f} %"
+        print(
+            f"| {NAMES[r['controller']]} | {PROFILES[r['limits']]} | {fmt(r['hip_rmse'])} "
+            f"| {fmt(r['knee_rmse'])} | {fmt(r['knee_mte'])} "
+            f"| {r['hip_peak_tau']:.1f} / {r['knee_peak_tau']:.1f} | {sat} | {r['outcome']} |"
+        )
 
 
 def main(argv: list[str] | None = None) -> int:
-    """Print the table and the saturated share; return 0."""
+    """Run the study and print its table; return 0."""
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    parser.add_argument("--plant", choices=("continuous", "discrete"), default="continuous")
+    parser.add_argument("--out", type=Path, help="study output directory (default: temporary)")
     args = parser.parse_args(argv)
-    base = exoctl.Scenario.paper().replace(plant=args.plant)
-    profiles = {"none": LimitsSpec(), "exoskeleton": LimitsSpec.exoskeleton(), "tight": TIGHT}
-    cases = [
-        (f"{c} limits={p}", base.replace(controller=c, limits=lim))
-        for c in ("csmc", "ftsmc", "afoftsmc")
-        for p, lim in profiles.items()
-    ]
-    run_table(cases)
-    print("\nshare of steps at the torque limit (hip, knee):")
-    for label, sc in cases:
-        if sc.limits.max_torque is None:
-            continue
-        try:
-            res = exoctl.simulate(sc)
-        except exoctl.ExoError as exc:
-            print(f"  {label}: {type(exc).__name__}: {exc}")
-            continue
-        cap = np.asarray(sc.limits.max_torque)[:, None]
-        share = (np.abs(res.tau) >= cap * (1 - 1e-12)).mean(axis=1)
-        print(f"  {label}: {share[0]:.3%}, {share[1]:.3%}")
+    with tempfile.TemporaryDirectory() as tmp:
+        out = args.out if args.out is not None else Path(tmp) / "limits"
+        print_table(exoctl.run_study(STUDY, out, quiet=True))
     return 0
 
 

@@ -5,6 +5,8 @@ from __future__ import annotations
 import subprocess
 import sys
 
+import pytest
+
 from conftest import REPO
 
 
@@ -66,3 +68,20 @@ def test_plants_doc_examples_run(tmp_path, monkeypatch) -> None:
     finally:
         plants._REGISTRY.pop("damped-leg", None)
         sys.modules.pop("doc_plants_example", None)
+
+
+def test_reliability_limits_table_is_the_limits_study() -> None:
+    pytest.importorskip("pyarrow")
+    pytest.importorskip("pandas")
+    proc = subprocess.run(
+        [sys.executable, str(REPO / "scripts" / "sweep_limits.py")],
+        capture_output=True,
+        text=True,
+        check=True,
+        cwd=REPO,
+    )
+    table = proc.stdout.strip()
+    assert table.count("\n") == 10, table  # header, rule, 3 controllers x 3 profiles
+    for doc in ("reliability.md", "studies.md"):
+        text = (REPO / "docs" / doc).read_text(encoding="utf-8")
+        assert table in text, f"docs/{doc} is stale: rerun scripts/sweep_limits.py"

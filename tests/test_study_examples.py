@@ -16,7 +16,13 @@ pytest.importorskip("scipy")
 
 STUDIES = Path(__file__).resolve().parents[1] / "examples" / "studies"
 #: Reduced draws per shipped file (None: the file has no drawn factor and runs whole).
-REDUCED = {"mass-mc.toml": 6, "memory-sweep.toml": None, "qc-gap.toml": None, "sobol.toml": 8}
+REDUCED = {
+    "limits.toml": None,
+    "mass-mc.toml": 6,
+    "memory-sweep.toml": None,
+    "qc-gap.toml": None,
+    "sobol.toml": 8,
+}
 
 
 def test_every_shipped_study_is_listed() -> None:

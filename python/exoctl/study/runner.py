@@ -473,7 +473,7 @@ def _assemble(
     schema = {c.name: c for c in SCHEMA}
     add(pa.array(np.arange(n, dtype=np.int64)), schema["run"])
     for name in study.columns[:-1]:
-        add(*_factor_column(name, [v[name] for v in values]))
+        add(*_factor_column(name, [study.column_value(name, v[name]) for v in values]))
     add(pa.array([v["replicate"] for v in values], pa.int64()), schema["replicate"])
     add(pa.array([study.sample_index(j) for j in range(n)], pa.int64()), schema["sample"])
     add(pa.array(np.full(n, study.seed, dtype=np.int64)), schema["seed"])

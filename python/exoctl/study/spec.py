@@ -63,11 +63,11 @@ STRUCTURED_KINDS = ("grid", "choice", "zip", "replicates")
 #: Kinds drawn ``samples`` times per replicate.
 DRAWN_KINDS = ("uniform", "normal", "lognormal", "lhs", "sobol")
 _KINDS = STRUCTURED_KINDS + DRAWN_KINDS
-_FACTOR_KEYS = ("field", "fields", "truncate", *_KINDS)
+_FACTOR_KEYS = ("field", "fields", "truncate", "labels", *_KINDS)
 _STUDY_KEYS = ("name", "seed", "samples", "chunk_size", "keep_traces", "keep_traces_by")
 _PATH_PART = re.compile(r"^([A-Za-z_][A-Za-z0-9_]*)(?:\[(\d+)\])?$")
 
-Value = float | int | str | bool | list[Any]
+Value = float | int | str | bool | list[Any] | dict[str, Any]
 
 
 # --------------------------------------------------------------------------- hashing
@@ -212,8 +212,12 @@ def _all_paths(data: Any, prefix: str = "") -> list[str]:
     return out
 
 
-def _lookup(template: Mapping[str, Any], path: str) -> Any:
-    """The template's value at `path`; ValueError with close matches if there is none."""
+def _lookup(template: Mapping[str, Any], path: str, *, table: bool = False) -> Any:
+    """The template's value at `path`; ValueError with close matches if there is none.
+
+    A path naming a table (``limits``) is refused unless `table` (choice and zip levels
+    may set a whole table).
+    """
     node: Any = template
     try:
         for key, index in _parse_path(path):
@@ -229,8 +233,11 @@ def _lookup(template: Mapping[str, Any], path: str) -> Any:
         close = difflib.get_close_matches(path, known, n=3, cutoff=0.6)
         hint = f"; did you mean {', '.join(repr(c) for c in close)}?" if close else ""
         raise ValueError(f"unknown field path {path!r}{hint}") from None
-    if isinstance(node, Mapping):
-        raise ValueError(f"field path {path!r} is a table; name one of its fields")
+    if isinstance(node, Mapping) and not table:
+        raise ValueError(
+            f"field path {path!r} is a table; name one of its fields "
+            "(or set the whole table from choice or zip levels)"
+        )
     return node
 
 
@@ -283,6 +290,10 @@ def apply_path(doc: dict[str, Any], path: str, value: Any) -> None:
 
 def _coerce(value: Any, like: Any, path: str) -> Value:
     """`value` in the type of the template's `like` (float, int, str, bool) or as is."""
+    if isinstance(like, Mapping):
+        if not isinstance(value, Mapping):
+            raise ValueError(f"{path!r} is a table: each level must be a table, got {value!r}")
+        return dict(value)
     if isinstance(like, bool):
         if not isinstance(value, bool):
             raise ValueError(f"{path!r} takes true or false, got {value!r}")
@@ -328,6 +339,9 @@ class Factor:
         Bounds of a truncated ``normal`` / ``lognormal``.
     integer : tuple of bool
         Per field: whether drawn values are rounded to integers.
+    labels : tuple of str
+        choice and zip: one name per level, written in the table in place of the
+        level's values (``labels = ["none", "exoskeleton"]``); empty: the values.
     """
 
     index: int
@@ -337,6 +351,7 @@ class Factor:
     args: tuple[float, ...] = ()
     truncate: tuple[float, float] | None = None
     integer: tuple[bool, ...] = ()
+    labels: tuple[str, ...] = ()
 
     @property
     def label(self) -> str:
@@ -406,9 +421,11 @@ def _factor(entry: Any, index: int, template: Mapping[str, Any], base_dir: Path 
         raise ValueError(f"fields must be a non-empty list of paths, got {fields!r}")
     if len(set(fields)) != len(fields):
         raise ValueError(f"fields repeat a path: {fields!r}")
-    likes = [_lookup(template, f) for f in fields]
+    likes = [_lookup(template, f, table=kind in ("choice", "zip")) for f in fields]
     if "truncate" in entry and kind not in ("normal", "lognormal"):
         raise ValueError("truncate applies to normal and lognormal only")
+    if "labels" in entry and kind not in ("choice", "zip"):
+        raise ValueError("labels apply to choice and zip only")
     if kind in STRUCTURED_KINDS:
         if kind == "zip":
             if "field" in entry:
@@ -431,7 +448,8 @@ def _factor(entry: Any, index: int, template: Mapping[str, Any], base_dir: Path 
             )
             for row in rows
         )
-        return Factor(index, tuple(fields), kind, levels)
+        labels = _labels(entry.get("labels"), len(levels))
+        return Factor(index, tuple(fields), kind, levels, labels=labels)
     for like, f in zip(likes, fields, strict=True):
         if isinstance(like, str | bool):
             raise ValueError(f"{kind} draws numbers, but {f!r} is not numeric")
@@ -450,6 +468,21 @@ def _factor(entry: Any, index: int, template: Mapping[str, Any], base_dir: Path 
         truncate = (lo, hi)
     integer = tuple(isinstance(like, int) and not isinstance(like, bool) for like in likes)
     return Factor(index, tuple(fields), kind, (), args, truncate, integer)
+
+
+def _labels(labels: Any, n: int) -> tuple[str, ...]:
+    if labels is None:
+        return ()
+    if (
+        not isinstance(labels, list)
+        or len(labels) != n
+        or not all(isinstance(x, str) and x for x in labels)
+        or len(set(labels)) != n
+    ):
+        raise ValueError(
+            f"labels must be {n} distinct non-empty strings, one per level, got {labels!r}"
+        )
+    return tuple(labels)
 
 
 def _resolve_value(value: Value, path: str, base_dir: Path | None) -> Value:
@@ -747,6 +780,22 @@ class Study:
         """The factor columns of the table: every field path, then ``replicate``."""
         names = [p for f in self.factors for p in f.fields]
         return (*names, "replicate")
+
+    def column_value(self, name: str, value: Value) -> Value:
+        """What the table holds for factor column `name` when the run's field is `value`.
+
+        The level's label where its factor has ``labels``; a list or a table as its JSON
+        text (``[40.0, 40.0]``); otherwise the value.
+        """
+        for f in self.factors:
+            if f.labels and name in f.fields:
+                at = f.fields.index(name)
+                for label, level in zip(f.labels, f.levels, strict=True):
+                    if level[at] == value:
+                        return label
+        if isinstance(value, list | dict):
+            return json.dumps(value, sort_keys=True)
+        return value
 
     @property
     def kind(self) -> str:
