@@ -15,11 +15,11 @@ def test_interrupt_keeps_finished_runs(tmp_path: Path, monkeypatch: pytest.Monke
     real = cli._run_one
     calls: list[str] = []
 
-    def interrupted_second_run(scenario):  # type: ignore[no-untyped-def]
+    def interrupted_second_run(scenario, *args):  # type: ignore[no-untyped-def]
         calls.append(scenario.controller)
         if len(calls) == 2:
             raise KeyboardInterrupt
-        return real(scenario)
+        return real(scenario, *args)
 
     monkeypatch.setattr(cli, "_run_one", interrupted_second_run)
     out = tmp_path / "paper"

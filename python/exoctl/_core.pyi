@@ -3,7 +3,7 @@
 Hand-written stub; checked with ``python -m mypy.stubtest exoctl._core``.
 """
 
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from typing import Any, Protocol, final
 
 import numpy as np
@@ -367,8 +367,14 @@ class _Plant(Protocol):
     def reset(self, x0: _Array, /) -> object: ...
     def step(self, tau: _Array, /) -> Any: ...
 
-def simulate(job: Job, *, plant: _Plant | None = None) -> dict[str, _Array]:
-    """Run `job` on its built-in plant (GIL released) or on the plant object `plant`."""
+def simulate(
+    job: Job,
+    *,
+    plant: _Plant | None = None,
+    progress: Callable[[int, int], object] | None = None,
+) -> dict[str, _Array]:
+    """Run `job` on its built-in plant (GIL released) or on the plant object `plant`;
+    ``progress(done, total)`` (steps) at the start, about every 20 ms and at the end."""
 
 def simulate_batch(jobs: Sequence[Job]) -> list[dict[str, _Array] | ExoError]:
     """Run every job on every core; a failed run's exception in its slot (not raised)."""

@@ -65,7 +65,7 @@ from typing import Any, TypeVar
 
 import numpy as np
 
-from exoctl import __version__, metrics, paper
+from exoctl import __version__, _progress, metrics, paper
 from exoctl import bench as _bench
 from exoctl import parameters as _parameters
 from exoctl._core import ConfigError, DivergenceError, JointLimitError
@@ -161,6 +161,9 @@ def _parser() -> argparse.ArgumentParser:
             action="store_true",
             help="replace an output directory that holds an earlier run's files",
         )
+        command.add_argument(
+            "--quiet", action="store_true", help="no progress bar (shown only on a terminal)"
+        )
 
     ref = sub.add_parser("ref", help="reference trajectory tools", epilog=_EPILOG)
     ref_sub = ref.add_subparsers(dest="ref_command", required=True, metavar="COMMAND")
@@ -218,10 +221,22 @@ class _Stop:
         }
 
 
-def _run_one(scenario: Scenario) -> tuple[Result, _Stop | None]:
-    """Run `scenario`; a run that stops returns its samples up to the stop."""
+#: A run's bar shows only once it has taken this long (s): a built-in run of a few
+#: milliseconds draws nothing, an OpenSim run of half a minute shows its steps and ETA.
+BAR_DELAY = 0.5
+
+
+def _run_one(
+    scenario: Scenario, label: str = "", quiet: bool = True
+) -> tuple[Result, _Stop | None]:
+    """Run `scenario`; a run that stops returns its samples up to the stop.
+
+    Unless `quiet`, a progress bar on stderr (a terminal only) shows its steps.
+    """
+    bar = _progress.bar(scenario.n_steps, unit="step", quiet=quiet, desc=label, delay=BAR_DELAY)
     try:
-        return simulate(scenario), None
+        progress = None if bar is None else _progress.to_bar(bar)
+        return simulate(scenario, progress=progress), None
     except JointLimitError as exc:
         joint = ("hip", "knee")[exc.joint] if exc.joint in (0, 1) else str(exc.joint)
         stop = _Stop(
@@ -231,6 +246,9 @@ def _run_one(scenario: Scenario) -> tuple[Result, _Stop | None]:
     except DivergenceError as exc:
         stop = _Stop("diverged", str(exc), EXIT_DIVERGED, exc.step, exc.t)
         return Result.from_arrays(scenario, exc.partial), stop
+    finally:
+        if bar is not None:
+            bar.close()
 
 
 def _row(label: str, result: Result) -> metrics.Row | None:
@@ -448,6 +466,7 @@ def _produce(
     scenario_toml: str,
     out: Path,
     force: bool,
+    quiet: bool = True,
 ) -> _Outcome:
     """Run `runs` and write their output set to `out`; see the module docstring."""
     # Load and check the reference before anything is written: a surely wrong one is
@@ -459,7 +478,7 @@ def _produce(
         staged = outputs.path
         try:
             for name, scenario in runs.items():
-                results[name], stop = _run_one(scenario)
+                results[name], stop = _run_one(scenario, name, quiet)
                 if stop is not None:
                     stops[name] = stop
                     _error(f"{name}: {stop.message}")
@@ -539,7 +558,7 @@ def _cmd_paper(args: argparse.Namespace) -> int:
         + base.to_toml()
     )
     runs = {name: base.replace(controller=name) for name in CONTROLLERS}
-    outcome = _produce("paper", runs, toml, args.out, args.force)
+    outcome = _produce("paper", runs, toml, args.out, args.force, args.quiet)
     rows = [r for k, res in outcome.results.items() if (r := _row(k, res)) is not None]
     _Stdout.say(paper.format_comparison(rows, note=f"plant={base.plant}, N={base.n_steps}"))
     _Stdout.say()
@@ -554,7 +573,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
     scenario = Scenario.load(args.scenario)  # OSError: reported by main() as exit 2
     out = args.out if args.out is not None else Path("out") / args.scenario.stem
     runs = {scenario.controller: scenario}
-    outcome = _produce("run", runs, scenario.to_toml(), out, args.force)
+    outcome = _produce("run", runs, scenario.to_toml(), out, args.force, args.quiet)
     rows = [r for k, res in outcome.results.items() if (r := _row(k, res)) is not None]
     _Stdout.say(metrics.format_table(rows))
     for line in _summary_lines(outcome, scenario.n_steps):

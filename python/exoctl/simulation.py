@@ -15,7 +15,7 @@ from __future__ import annotations
 
 import functools
 import os
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from typing import Literal, overload
 
 import numpy as np
@@ -138,7 +138,12 @@ def job_for(scenario: Scenario) -> _core.Job:
     )
 
 
-def simulate(scenario: Scenario, *, plant: plants.PlantProtocol | None = None) -> Result:
+def simulate(
+    scenario: Scenario,
+    *,
+    plant: plants.PlantProtocol | None = None,
+    progress: Callable[[int, int], None] | None = None,
+) -> Result:
     """Run one closed-loop simulation.
 
     Parameters
@@ -151,6 +156,12 @@ def simulate(scenario: Scenario, *, plant: plants.PlantProtocol | None = None) -
         is reset to the scenario's initial state, gets the torque the motors deliver
         plus the disturbance, and is driven by the same runner as the built-in plants
         (limits, divergence checks, joint-range stop, Ctrl-C).
+    progress : callable, optional
+        ``progress(done, total)``, in steps: called with ``done = 0`` at the start, about
+        every 20 ms while the run goes on (from the calling thread, with the GIL), and
+        with ``done = total`` when it completes; ``done`` never decreases. An exception
+        it raises stops the run and propagates. Without it the built-in plants run as
+        before, with no step counter at all.
 
     Returns
     -------
@@ -189,7 +200,7 @@ def simulate(scenario: Scenario, *, plant: plants.PlantProtocol | None = None) -
     job = job_for(scenario)
     if plant is None:
         plant = plants.get(scenario.plant).build(scenario)
-    return Result.from_arrays(scenario, _core.simulate(job, plant=plant))
+    return Result.from_arrays(scenario, _core.simulate(job, plant=plant, progress=progress))
 
 
 @overload

@@ -12,7 +12,7 @@ use pyo3::types::PyDict;
 
 use crate::convert::{Count, Real};
 use crate::errors::{PyExoError, config_error, plant_error, stop_error};
-use crate::gil::enter_core;
+use crate::gil::{Counted, Progress, enter_core, enter_core_with};
 use crate::job::{PyJob, safety_from};
 use crate::leg::PyLeg;
 use crate::params::{config_from_dict, defaults_dict};
@@ -253,37 +253,53 @@ fn outcome_to_py<'py>(
 /// Runs one job entirely in Rust: on its built-in plant with the GIL released, or, with
 /// `plant`, on that Python object (`reset(x0)`, `step(tau) -> x`) with the GIL held.
 /// The same runner in both cases: finite checks, limits, joint-range stop, Ctrl-C.
+///
+/// `progress(done, total)` (steps), if given, is called at the start, about every 20 ms
+/// while the run goes on, and with `done = total` when it completes; an exception it
+/// raises stops the run and is raised.
 #[pyfunction]
-#[pyo3(signature = (job, *, plant = None))]
+#[pyo3(signature = (job, *, plant = None, progress = None))]
 pub fn simulate<'py>(
     py: Python<'py>,
     job: Bound<'py, PyJob>,
     plant: Option<Bound<'py, PyAny>>,
+    progress: Option<Bound<'py, PyAny>>,
 ) -> PyResult<Bound<'py, PyDict>> {
     let pj = job.get();
     let core = pj.job();
+    let progress = progress
+        .filter(|p| !p.is_none())
+        .map(|p| Progress::new(p.unbind(), core.steps()));
+    if let Some(p) = &progress {
+        p.report(py, 0)?;
+    }
     let Some(plant) = plant.filter(|p| !p.is_none()) else {
-        let (trace, result) = enter_core(py, |stop| {
-            let mut trace = Trace::default();
-            let mut watch = stop;
-            let result = core.run(
-                &mut trace,
-                RunOptions {
-                    plant: None,
-                    watch: Some(&mut watch),
-                },
-            );
-            (trace, result)
-        })?;
-        return outcome_to_py(py, trace_to_dict(py, pj, trace)?, result);
+        let (trace, result) = match &progress {
+            // The fast path keeps its bare flag: no counter without a callback.
+            None => enter_core(py, |stop| run_watched(core, stop))?,
+            Some(p) => enter_core_with(py, Some(p), |stop, done| {
+                run_watched(core, Counted { stop, done })
+            })?,
+        };
+        return finish(py, pj, trace, result, progress.as_ref());
     };
     let mut plant = PyPlant::new(plant, core.scenario().dt)?;
     let mut interrupt: Option<PyErr> = None;
-    let mut watch = EveryStep(|_| match py.check_signals() {
-        Ok(()) => true,
-        Err(e) => {
-            interrupt = Some(e);
-            false
+    let mut last_report = std::time::Instant::now();
+    let mut watch = EveryStep(|step| {
+        let reported = match &progress {
+            Some(p) if last_report.elapsed() >= PROGRESS_EVERY => {
+                last_report = std::time::Instant::now();
+                p.report(py, step)
+            }
+            _ => Ok(()),
+        };
+        match reported.and_then(|()| py.check_signals()) {
+            Ok(()) => true,
+            Err(e) => {
+                interrupt = Some(e);
+                false
+            }
         }
     });
     let mut trace = Trace::default();
@@ -306,8 +322,39 @@ pub fn simulate<'py>(
             let partial = trace_to_dict(py, pj, trace)?;
             Err(plant_error(py, step, t, cause, partial))
         }
-        (result, _) => outcome_to_py(py, trace_to_dict(py, pj, trace)?, result),
+        (result, _) => finish(py, pj, trace, result, progress.as_ref()),
     }
+}
+
+/// How often a run on a Python plant calls its progress callback.
+const PROGRESS_EVERY: std::time::Duration = std::time::Duration::from_millis(20);
+
+/// Runs `core` on its built-in plant, asking `watch` before each step.
+fn run_watched(core: &Job, mut watch: impl Watch) -> (Trace, Result<(), exo_core::Error>) {
+    let mut trace = Trace::default();
+    let result = core.run(
+        &mut trace,
+        RunOptions {
+            plant: None,
+            watch: Some(&mut watch),
+        },
+    );
+    (trace, result)
+}
+
+/// A finished run's dict or exception, after telling `progress` that a complete run is
+/// done (a run that stopped early leaves its last report where it stopped).
+fn finish<'py>(
+    py: Python<'py>,
+    pj: &PyJob,
+    trace: Trace,
+    result: Result<(), exo_core::Error>,
+    progress: Option<&Progress>,
+) -> PyResult<Bound<'py, PyDict>> {
+    if let (Some(p), Ok(())) = (progress, &result) {
+        p.report(py, trace.len())?;
+    }
+    outcome_to_py(py, trace_to_dict(py, pj, trace)?, result)
 }
 
 /// What a batch keeps of each run: the series that depend on the run (time and the

@@ -24,14 +24,14 @@ import json
 import math
 import os
 import sys
-from collections.abc import Callable, Iterable, Iterator, Mapping, Sequence
+from collections.abc import Iterable, Iterator, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from exoctl import __version__
+from exoctl import __version__, _progress
 from exoctl._io import atomic_save, atomic_write
 from exoctl._validate import config_error
 from exoctl.study.engine import METRICS, RUN_COLUMNS, SCHEMA, Column, execute
@@ -44,7 +44,7 @@ BACKENDS = ("local", "ray")
 #: Version of the chunk file layout; a chunk of another format is ignored (recomputed).
 CHUNK_FORMAT = 1
 
-Progress = Callable[[int, int], None]
+Progress = _progress.Progress
 
 
 @dataclass(frozen=True)
@@ -284,13 +284,7 @@ def _info(study: Study) -> dict[str, Any]:
 
 
 def _bar(total: int, initial: int, quiet: bool) -> Any:
-    if quiet or not sys.stderr.isatty():
-        return None
-    try:
-        from tqdm import tqdm
-    except ImportError:
-        return None
-    return tqdm(total=total, initial=initial, unit="run", file=sys.stderr, dynamic_ncols=True)
+    return _progress.bar(total, unit="run", quiet=quiet, initial=initial)
 
 
 def run_study(
