@@ -13,7 +13,7 @@ use pyo3::types::PyDict;
 
 use crate::convert::{Count, Real};
 use crate::errors::{PyExoError, config_error, plant_error, stop_error};
-use crate::gil::enter_core;
+use crate::gil::{Counted, Progress, enter_core, enter_core_with};
 use crate::job::{PyJob, safety_from};
 use crate::leg::PyLeg;
 use crate::params::{config_from_dict, defaults_dict};
@@ -259,20 +259,32 @@ enum PlantRun {
 }
 
 /// Runs `core` on the Python object `plant` (`reset(x0)`, `step(tau) -> x`) into
-/// `recorder`, with the GIL held and Ctrl-C checked every step (raised as the error).
+/// `recorder`, with the GIL held and Ctrl-C checked every step (raised as the error);
+/// `progress`, if given, is told the step reached about every [`PROGRESS_EVERY`].
 fn run_on_python_plant<R: Recorder>(
     py: Python<'_>,
     core: &Job,
     plant: Bound<'_, PyAny>,
     recorder: &mut R,
+    progress: Option<&Progress>,
 ) -> PyResult<PlantRun> {
     let mut plant = PyPlant::new(plant, core.scenario().dt)?;
     let mut interrupt: Option<PyErr> = None;
-    let mut watch = EveryStep(|_| match py.check_signals() {
-        Ok(()) => true,
-        Err(e) => {
-            interrupt = Some(e);
-            false
+    let mut last_report = std::time::Instant::now();
+    let mut watch = EveryStep(|step| {
+        let reported = match &progress {
+            Some(p) if last_report.elapsed() >= PROGRESS_EVERY => {
+                last_report = std::time::Instant::now();
+                p.report(py, step)
+            }
+            _ => Ok(()),
+        };
+        match reported.and_then(|()| py.check_signals()) {
+            Ok(()) => true,
+            Err(e) => {
+                interrupt = Some(e);
+                false
+            }
         }
     });
     let result = core.run(
@@ -297,48 +309,65 @@ fn run_on_python_plant<R: Recorder>(
     }
 }
 
-/// Runs `core` on its built-in plant into `recorder`, with the GIL released.
+/// Runs `core` on its built-in plant into `recorder`, with the GIL released; `progress`,
+/// if given, is told the step reached from the polling thread.
 fn run_in_core<R: Recorder + Send>(
     py: Python<'_>,
     core: &Job,
     mut recorder: R,
+    progress: Option<&Progress>,
 ) -> PyResult<(R, Result<(), exo_core::Error>)> {
-    enter_core(py, |stop| {
-        let mut watch = stop;
+    let run = |watch: &mut dyn Watch| {
         let result = core.run(
             &mut recorder,
             RunOptions {
                 plant: None,
-                watch: Some(&mut watch),
+                watch: Some(watch),
             },
         );
         (recorder, result)
-    })
+    };
+    match progress {
+        // The fast path keeps its bare flag: no counter without a callback.
+        None => enter_core(py, |stop| run(&mut { stop })),
+        Some(p) => enter_core_with(py, Some(p), |stop, done| run(&mut Counted { stop, done })),
+    }
 }
 
 /// Runs one job entirely in Rust: on its built-in plant with the GIL released, or, with
 /// `plant`, on that Python object (`reset(x0)`, `step(tau) -> x`) with the GIL held.
 /// The same runner in both cases: finite checks, limits, joint-range stop, Ctrl-C.
+///
+/// `progress(done, total)` (steps), if given, is called at the start, about every 20 ms
+/// while the run goes on, and with `done = total` when it completes; an exception it
+/// raises stops the run and is raised.
 #[pyfunction]
-#[pyo3(signature = (job, *, plant = None))]
+#[pyo3(signature = (job, *, plant = None, progress = None))]
 pub fn simulate<'py>(
     py: Python<'py>,
     job: Bound<'py, PyJob>,
     plant: Option<Bound<'py, PyAny>>,
+    progress: Option<Bound<'py, PyAny>>,
 ) -> PyResult<Bound<'py, PyDict>> {
     let pj = job.get();
     let core = pj.job();
+    let progress = progress
+        .filter(|p| !p.is_none())
+        .map(|p| Progress::new(p.unbind(), core.steps()));
+    if let Some(p) = &progress {
+        p.report(py, 0)?;
+    }
     let Some(plant) = plant.filter(|p| !p.is_none()) else {
-        let (trace, result) = run_in_core(py, core, Trace::default())?;
-        return outcome_to_py(py, trace_to_dict(py, pj, trace)?, result);
+        let (trace, result) = run_in_core(py, core, Trace::default(), progress.as_ref())?;
+        return finish(py, pj, trace, result, progress.as_ref());
     };
     let mut trace = Trace::default();
-    match run_on_python_plant(py, core, plant, &mut trace)? {
+    match run_on_python_plant(py, core, plant, &mut trace, progress.as_ref())? {
         PlantRun::Raised { step, t, cause } => {
             let partial = trace_to_dict(py, pj, trace)?;
             Err(plant_error(py, step, t, cause, partial))
         }
-        PlantRun::Finished(result) => outcome_to_py(py, trace_to_dict(py, pj, trace)?, result),
+        PlantRun::Finished(result) => finish(py, pj, trace, result, progress.as_ref()),
     }
 }
 
@@ -413,11 +442,11 @@ pub fn summarize<'py>(
 ) -> PyResult<Bound<'py, PyDict>> {
     let core = job.get().job();
     let Some(plant) = plant.filter(|p| !p.is_none()) else {
-        let (s, result) = run_in_core(py, core, Summary::default())?;
+        let (s, result) = run_in_core(py, core, Summary::default(), None)?;
         return reduced_to_dict(py, s.finish(result).into());
     };
     let mut s = Summary::default();
-    match run_on_python_plant(py, core, plant, &mut s)? {
+    match run_on_python_plant(py, core, plant, &mut s, None)? {
         PlantRun::Raised { step, t, cause } => {
             let partial = reduced_to_dict(py, s.finish(Ok(())).into())?;
             partial.set_item("outcome", OUTCOME_ERROR)?;
@@ -472,6 +501,24 @@ pub fn summarize_batch<'py>(
     d.set_item("steps", steps.into_pyarray(py))?;
     d.set_item("error", error)?;
     Ok(d)
+}
+
+/// How often a run on a Python plant calls its progress callback.
+const PROGRESS_EVERY: std::time::Duration = std::time::Duration::from_millis(20);
+
+/// A finished run's dict or exception, after telling `progress` that a complete run is
+/// done (a run that stopped early leaves its last report where it stopped).
+fn finish<'py>(
+    py: Python<'py>,
+    pj: &PyJob,
+    trace: Trace,
+    result: Result<(), exo_core::Error>,
+    progress: Option<&Progress>,
+) -> PyResult<Bound<'py, PyDict>> {
+    if let (Some(p), Ok(())) = (progress, &result) {
+        p.report(py, trace.len())?;
+    }
+    outcome_to_py(py, trace_to_dict(py, pj, trace)?, result)
 }
 
 /// What a batch keeps of each run: the series that depend on the run (time and the

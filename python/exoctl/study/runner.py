@@ -32,7 +32,7 @@ from typing import Any
 
 import numpy as np
 
-from exoctl import __version__
+from exoctl import __version__, _progress
 from exoctl._io import atomic_save, atomic_write
 from exoctl._validate import config_error
 from exoctl.study.engine import (
@@ -54,7 +54,7 @@ BACKENDS = ("local", "ray")
 #: Version of the chunk file layout; a chunk of another format is ignored (recomputed).
 CHUNK_FORMAT = 1
 
-Progress = Callable[[int, int], None]
+Progress = _progress.Progress
 
 
 @dataclass(frozen=True)
@@ -311,13 +311,7 @@ def _info(study: Study) -> dict[str, Any]:
 
 
 def _bar(total: int, initial: int, quiet: bool) -> Any:
-    if quiet or not sys.stderr.isatty():
-        return None
-    try:
-        from tqdm import tqdm
-    except ImportError:
-        return None
-    return tqdm(total=total, initial=initial, unit="run", file=sys.stderr, dynamic_ncols=True)
+    return _progress.bar(total, unit="run", quiet=quiet, initial=initial)
 
 
 def run_study(
@@ -502,7 +496,7 @@ def _assemble(
     schema = {c.name: c for c in SCHEMA}
     add(pa.array(np.arange(n, dtype=np.int64)), schema["run"])
     for name in study.columns[:-1]:
-        add(*_factor_column(name, [v[name] for v in values]))
+        add(*_factor_column(name, [study.column_value(name, v[name]) for v in values]))
     add(pa.array([v["replicate"] for v in values], pa.int64()), schema["replicate"])
     add(pa.array([study.sample_index(j) for j in range(n)], pa.int64()), schema["sample"])
     add(pa.array(np.full(n, study.seed, dtype=np.int64)), schema["seed"])
