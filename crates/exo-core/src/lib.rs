@@ -12,6 +12,8 @@
 //! - [`control`]: CSMC (49–50), FTSMC (51–52) and AFOFTSMC (15–21), allocation-free steps.
 //! - [`plant`]: the discrete model and a continuous RK4 plant; the paper's disturbance.
 //! - [`limits`]: actuator torque and rate limits, joint-range safe stop.
+//! - [`sensing`], [`actuation`]: encoders, noise, velocity estimators; delay and motor
+//!   dynamics (off in the paper reproduction); joint friction is in [`plant`].
 //! - [`sim`]: the closed-loop runner, and batches of runs on every core (`parallel`).
 //! - `timing` (with `std`): per-step latency of a controller in a closed loop.
 //!
@@ -40,6 +42,7 @@
 
 extern crate alloc;
 
+pub mod actuation;
 pub mod control;
 pub mod discrete;
 mod error;
@@ -48,6 +51,7 @@ pub mod leg;
 pub mod limits;
 pub mod math;
 pub mod plant;
+pub mod sensing;
 pub mod sim;
 mod simd;
 #[cfg(feature = "std")]
@@ -67,11 +71,13 @@ pub mod prelude {
     pub use crate::leg::{LegParams, LinkMass, State};
     pub use crate::limits::{ActuatorLimits, JointRange, Limited};
     pub use crate::plant::{
-        BuiltinPlant, ContinuousPlant, DEFAULT_SUBSTEPS, Disturbance, MAX_SUBSTEPS, Plant,
-        PlantKind, PlantModel,
+        BuiltinPlant, ContinuousPlant, DEFAULT_SUBSTEPS, Disturbance, JointLoad, MAX_SUBSTEPS,
+        Plant, PlantKind, PlantModel,
     };
+    pub use crate::actuation::{ActuationSpec, Actuator, Instrumented};
+    pub use crate::sensing::{SensingSpec, Sensor, Velocity};
     pub use crate::sim::{
-        EveryStep, Job, JobController, Loop, MAX_STEPS, Recorder, RunOptions, Safety, Sample,
+        EveryStep, Job, JobController, Loop, MAX_STEPS, Realism, Recorder, RunOptions, Safety, Sample,
         Scenario, Trace, TraceSeries, Watch, run, simulate_batch,
     };
 }

@@ -38,6 +38,18 @@ mod backend {
     pub fn sqrt(x: f64) -> f64 {
         x.sqrt()
     }
+    #[inline]
+    pub fn ln(x: f64) -> f64 {
+        x.ln()
+    }
+    #[inline]
+    pub fn tanh(x: f64) -> f64 {
+        x.tanh()
+    }
+    #[inline]
+    pub fn round(x: f64) -> f64 {
+        x.round()
+    }
 }
 
 #[cfg(not(feature = "std"))]
@@ -71,9 +83,21 @@ mod backend {
     pub fn sqrt(x: f64) -> f64 {
         libm::sqrt(x)
     }
+    #[inline]
+    pub fn ln(x: f64) -> f64 {
+        libm::log(x)
+    }
+    #[inline]
+    pub fn tanh(x: f64) -> f64 {
+        libm::tanh(x)
+    }
+    #[inline]
+    pub fn round(x: f64) -> f64 {
+        libm::round(x)
+    }
 }
 
-pub use backend::{cos, exp, exp_m1, floor, powf, sin, sqrt};
+pub use backend::{cos, exp, exp_m1, floor, ln, powf, round, sin, sqrt, tanh};
 
 /// `sin` of a joint angle or a small angle difference: the model's hot path.
 ///

@@ -1,19 +1,21 @@
 //! Plants: what the controller drives. Each advances the true leg by one sampling period
 //! under a torque held constant over the period (zero-order hold).
 
+use alloc::sync::Arc;
+
 use nalgebra::Vector2;
 
 use crate::discrete::DiscreteModel;
 use crate::error::{Error, check};
 use crate::leg::{Dynamics, LegParams, State};
-use crate::math::sin;
+use crate::math::{sin, tanh};
 
 /// An external disturbance torque added to the control torque at the joints.
 ///
 /// Eq. (53) gives `ξ(k) = [5 sin k, −5 sin k]` N·m. It is applied here as a joint torque
 /// (errata item 15), with `k` the step index: read as time in seconds the baseline
 /// controllers drift far beyond Table 1.
-#[derive(Debug, Clone, Copy, PartialEq, Default)]
+#[derive(Debug, Clone, PartialEq, Default)]
 pub enum Disturbance {
     /// No disturbance.
     #[default]
@@ -30,6 +32,9 @@ pub enum Disturbance {
         /// Frequency f, Hz.
         frequency: f64,
     },
+    /// Given samples `ξ(k)`, one per step (a recorded or generated disturbance); a run
+    /// must not have more steps than samples ([`crate::sim::Job::new`] checks).
+    Table(Arc<[Vector2<f64>]>),
 }
 
 impl Disturbance {
@@ -37,7 +42,7 @@ impl Disturbance {
     pub const PAPER: Self = Self::PaperSin { amplitude: 5.0 };
 
     /// The names of the disturbance kinds, as scenario files spell them.
-    pub const NAMES: [&'static str; 3] = ["none", "paper", "sin_time"];
+    pub const NAMES: [&'static str; 4] = ["none", "paper", "sin_time", "table"];
 
     /// The disturbance called `name` (one of [`Disturbance::NAMES`]), validated;
     /// `frequency` is used by `sin_time` only, `amplitude` by all but `none`.
@@ -52,6 +57,13 @@ impl Disturbance {
                 amplitude,
                 frequency,
             },
+            "table" => {
+                return Err(Error::InvalidParam {
+                    name: "disturbance",
+                    value: f64::NAN,
+                    expected: "samples for a `table` disturbance (Disturbance::table)",
+                });
+            }
             _ => return Err(check::unknown("disturbance", name, &Self::NAMES)),
         };
         // Parameters a kind does not use are still checked: a scenario file with a
@@ -68,14 +80,32 @@ impl Disturbance {
             Self::None => "none",
             Self::PaperSin { .. } => "paper",
             Self::TimeSin { .. } => "sin_time",
+            Self::Table(_) => "table",
         }
     }
 
+    /// A [`Disturbance::Table`] of the samples `[hip, knee]` per step, validated.
+    ///
     /// # Errors
-    /// [`Error::InvalidParam`] for a negative or non-finite amplitude or frequency.
+    /// [`Error::InvalidParam`] (`disturbance`) for a non-finite sample.
+    pub fn table(samples: Arc<[Vector2<f64>]>) -> Result<Self, Error> {
+        let d = Self::Table(samples);
+        d.validate()?;
+        Ok(d)
+    }
+
+    /// # Errors
+    /// [`Error::InvalidParam`] for a negative or non-finite amplitude or frequency, or a
+    /// non-finite table sample.
     pub fn validate(&self) -> Result<(), Error> {
         match *self {
             Self::None => Ok(()),
+            Self::Table(ref samples) => {
+                for v in samples.iter().flat_map(|v| v.iter()) {
+                    check::finite("disturbance", *v)?;
+                }
+                Ok(())
+            }
             Self::PaperSin { amplitude } => check::non_negative("amplitude", amplitude).map(|_| ()),
             Self::TimeSin {
                 amplitude,
@@ -87,10 +117,13 @@ impl Disturbance {
         }
     }
 
-    /// The disturbance torque at step `k` (time `k dt`).
+    /// The disturbance torque at step `k` (time `k dt`); zero past a table's end.
     #[inline]
     pub fn at(&self, k: usize, dt: f64) -> Vector2<f64> {
         let v = match *self {
+            Self::Table(ref samples) => {
+                return samples.get(k).copied().unwrap_or_else(Vector2::zeros);
+            }
             Self::None => 0.0,
             Self::PaperSin { amplitude } => amplitude * sin(k as f64),
             Self::TimeSin {
@@ -99,6 +132,90 @@ impl Disturbance {
             } => amplitude * sin(2.0 * core::f64::consts::PI * frequency * k as f64 * dt),
         };
         Vector2::new(v, -v)
+    }
+}
+
+/// Passive torques at the plant's joints: friction of the exoskeleton's drives and the
+/// passive stiffness and damping of the human joint. They act inside the plant (in every
+/// RK4 stage of the continuous plant; at the state of the period's start for the discrete
+/// one) and are not part of the recorded control torque.
+///
+/// Per joint, the torque added to the joint is
+///
+/// `−(F_c tanh(q̇ / v_s) + (b_v + d) q̇ + k (q − q_rest))`:
+///
+/// Coulomb friction `F_c` smoothed by `tanh` with velocity scale `v_s` (RK4 needs a
+/// right-hand side that is smooth on the scale of its step), viscous friction `b_v`, and
+/// the human joint's passive damping `d` and stiffness `k` about its rest angle.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct JointLoad {
+    /// Coulomb friction torque `F_c` per joint, N·m (≥ 0).
+    pub coulomb: [f64; 2],
+    /// Viscous friction `b_v`, N·m·s/rad (≥ 0).
+    pub viscous: [f64; 2],
+    /// Velocity scale `v_s` of the smoothed Coulomb term, rad/s (> 0).
+    pub velocity_scale: f64,
+    /// Passive stiffness `k` of the human joint, N·m/rad (≥ 0).
+    pub stiffness: [f64; 2],
+    /// Passive damping `d` of the human joint, N·m·s/rad (≥ 0).
+    pub damping: [f64; 2],
+    /// Rest angle of the passive stiffness, rad.
+    pub rest: [f64; 2],
+}
+
+impl JointLoad {
+    /// No passive torque (the paper's plant).
+    pub const NONE: Self = Self {
+        coulomb: [0.0; 2],
+        viscous: [0.0; 2],
+        velocity_scale: 0.01,
+        stiffness: [0.0; 2],
+        damping: [0.0; 2],
+        rest: [0.0; 2],
+    };
+
+    /// True when every torque coefficient is zero.
+    pub fn is_none(&self) -> bool {
+        [self.coulomb, self.viscous, self.stiffness, self.damping]
+            .iter()
+            .all(|p| *p == [0.0; 2])
+    }
+
+    /// # Errors
+    /// [`Error::InvalidParam`] naming the field (`joints.coulomb`, …) for a negative or
+    /// non-finite coefficient, a velocity scale that is not > 0, a non-finite rest angle.
+    pub fn validate(&self) -> Result<(), Error> {
+        for (name, pair) in [
+            ("joints.coulomb", self.coulomb),
+            ("joints.viscous", self.viscous),
+            ("joints.stiffness", self.stiffness),
+            ("joints.damping", self.damping),
+        ] {
+            for v in pair {
+                check::non_negative(name, v)?;
+            }
+        }
+        check::positive("joints.velocity_scale", self.velocity_scale)?;
+        for v in self.rest {
+            check::finite("joints.rest", v)?;
+        }
+        Ok(())
+    }
+
+    /// The passive torque at the joints in state `(q, q̇)`, N·m.
+    #[inline]
+    pub fn torque(&self, q: &Vector2<f64>, qd: &Vector2<f64>) -> Vector2<f64> {
+        Vector2::from_fn(|i, _| {
+            -(self.coulomb[i] * tanh(qd[i] / self.velocity_scale)
+                + (self.viscous[i] + self.damping[i]) * qd[i]
+                + self.stiffness[i] * (q[i] - self.rest[i]))
+        })
+    }
+}
+
+impl Default for JointLoad {
+    fn default() -> Self {
+        Self::NONE
     }
 }
 
@@ -279,6 +396,7 @@ pub trait Plant {
 pub struct BuiltinPlant {
     model: PlantModel,
     x: State,
+    load: Option<JointLoad>,
 }
 
 impl BuiltinPlant {
@@ -295,7 +413,18 @@ impl BuiltinPlant {
         Self {
             model,
             x: State::default(),
+            load: None,
         }
+    }
+
+    /// The same plant with passive joint torques (none when `load` is all zero).
+    ///
+    /// # Errors
+    /// As [`JointLoad::validate`].
+    pub fn with_load(mut self, load: JointLoad) -> Result<Self, Error> {
+        load.validate()?;
+        self.load = (!load.is_none()).then_some(load);
+        Ok(self)
     }
 
     /// The physics it steps.
@@ -317,7 +446,14 @@ impl Plant for BuiltinPlant {
 
     #[inline]
     fn step(&mut self, tau: &Vector2<f64>, _k: usize) -> Result<State, Error> {
-        self.x = self.model.step(&self.x, tau);
+        let x = &self.x;
+        self.x = match (&self.model, &self.load) {
+            (m, None) => m.step(x, tau),
+            (PlantModel::Discrete(m), Some(l)) => m.step(x, &(tau + l.torque(&x.q, &x.qd))),
+            (PlantModel::Continuous(p), Some(l)) => {
+                p.step_with(x, |q, qd| tau + l.torque(q, qd))
+            }
+        };
         Ok(self.x)
     }
 }
@@ -362,17 +498,30 @@ impl ContinuousPlant {
 
     /// Advances one period `dt` under constant torque `tau`.
     pub fn step(&self, x: &State, tau: &Vector2<f64>) -> State {
+        self.step_with(x, |_, _| *tau)
+    }
+
+    /// Advances one period `dt` under the joint torque `tau(q, q̇)`: the held torque plus
+    /// whatever depends on the state within the period (friction, passive joints).
+    #[inline]
+    pub fn step_with<F>(&self, x: &State, tau: F) -> State
+    where
+        F: Fn(&Vector2<f64>, &Vector2<f64>) -> Vector2<f64>,
+    {
         let h = self.dt / f64::from(self.substeps);
         let mut s = *x;
         for _ in 0..self.substeps {
-            s = self.rk4(&s, tau, h);
+            s = self.rk4(&s, &tau, h);
         }
         s
     }
 
     #[inline]
-    fn rk4(&self, x: &State, tau: &Vector2<f64>, h: f64) -> State {
-        let f = |q: &Vector2<f64>, qd: &Vector2<f64>| self.dynamics.forward(q, qd, tau);
+    fn rk4<F>(&self, x: &State, tau: &F, h: f64) -> State
+    where
+        F: Fn(&Vector2<f64>, &Vector2<f64>) -> Vector2<f64>,
+    {
+        let f = |q: &Vector2<f64>, qd: &Vector2<f64>| self.dynamics.forward(q, qd, &tau(q, qd));
         let (q, v) = (x.q, x.qd);
         let a1 = f(&q, &v);
         let (q2, v2) = (q + v * (0.5 * h), v + a1 * (0.5 * h));

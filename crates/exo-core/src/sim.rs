@@ -19,11 +19,13 @@ use core::sync::atomic::{AtomicBool, Ordering};
 
 use nalgebra::Vector2;
 
+use crate::actuation::{ActuationSpec, Actuator, Instrumented};
 use crate::control::{AnyController, ControlOutput, Controller, ControllerConfig};
 use crate::error::{Error, check};
 use crate::leg::{LegParams, State};
 use crate::limits::{ActuatorLimits, JointRange, Limited};
-use crate::plant::{BuiltinPlant, Disturbance, Plant, PlantKind};
+use crate::plant::{BuiltinPlant, Disturbance, JointLoad, Plant, PlantKind};
+use crate::sensing::{SensingSpec, Sensor};
 
 /// The most control steps one run may have: 10⁷ (2.8 h at 1 kHz). A [`Trace`] of that many
 /// steps takes 1.2 GB; the bound turns a unit slip (a duration in ms read as s, a period
@@ -121,6 +123,41 @@ impl Safety {
     }
 }
 
+/// What a real exoskeleton adds to the paper's loop: sensors, delay and motor dynamics on
+/// the controller's side, passive joint torques on the plant's. [`Realism::NONE`] (the
+/// default) is the paper's loop, run by exactly the code that runs it without this.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct Realism {
+    /// What the controller sees ([`crate::sensing`]).
+    pub sensing: SensingSpec,
+    /// How its torque reaches the joints ([`crate::actuation`]).
+    pub actuation: ActuationSpec,
+    /// Friction and passive joint torques of the built-in plants.
+    pub joints: JointLoad,
+}
+
+impl Realism {
+    /// The paper's ideal loop.
+    pub const NONE: Self = Self {
+        sensing: SensingSpec::OFF,
+        actuation: ActuationSpec::IDEAL,
+        joints: JointLoad::NONE,
+    };
+
+    /// # Errors
+    /// The validation errors of the three parts.
+    pub fn validate(&self) -> Result<(), Error> {
+        self.sensing.validate()?;
+        self.actuation.validate()?;
+        self.joints.validate()
+    }
+
+    /// True when the controller sees the exact state and drives ideal motors.
+    pub fn controller_side_is_ideal(&self) -> bool {
+        self.sensing.is_off() && self.actuation.is_ideal()
+    }
+}
+
 /// The number of steps of a run of `duration` seconds at period `dt`: `duration / dt`,
 /// which must be a whole number between 1 and [`MAX_STEPS`].
 ///
@@ -170,11 +207,12 @@ pub struct Sample {
     pub k: usize,
     /// Time `k T`, s.
     pub t: f64,
-    /// Measured state `x(k)`.
+    /// The plant's state `x(k)` (what the controller sees may differ: [`Realism`]).
     pub x: State,
     /// Reference `x_d(k)`.
     pub reference: State,
-    /// Torque `u(k)` the motors deliver (after any actuator limits), N·m.
+    /// Torque `u(k)` the motors deliver (after any actuator limits, delay and motor
+    /// dynamics), N·m.
     pub tau: Vector2<f64>,
     /// Sliding variable `s(k)`.
     pub s: Vector2<f64>,
@@ -620,6 +658,8 @@ pub enum JobController {
     Bare(AnyController),
     /// Behind the job's actuator limits.
     Limited(Limited<AnyController>),
+    /// Behind sensors, limits (none is a no-op), delay and motor dynamics.
+    Instrumented(Instrumented<Limited<AnyController>>),
 }
 
 impl Controller for JobController {
@@ -633,6 +673,7 @@ impl Controller for JobController {
         match self {
             Self::Bare(c) => c.try_step(x, x_ref, x_ref_next),
             Self::Limited(c) => c.try_step(x, x_ref, x_ref_next),
+            Self::Instrumented(c) => c.try_step(x, x_ref, x_ref_next),
         }
     }
 
@@ -640,6 +681,7 @@ impl Controller for JobController {
         match self {
             Self::Bare(c) => c.reset(),
             Self::Limited(c) => c.reset(),
+            Self::Instrumented(c) => c.reset(),
         }
     }
 }
@@ -662,6 +704,7 @@ pub struct Job {
     scenario: Scenario,
     safety: Safety,
     reference: Arc<[State]>,
+    realism: Realism,
 }
 
 impl Job {
@@ -698,12 +741,37 @@ impl Job {
             kind.validate()?;
         }
         scenario.disturbance.validate()?;
+        if let Disturbance::Table(samples) = &scenario.disturbance {
+            if samples.len() < samples_needed(&reference) {
+                return Err(Error::InvalidLength {
+                    name: "disturbance",
+                    len: samples.len(),
+                    expected: "a disturbance sample for every step (N = duration / dt)",
+                });
+            }
+        }
         safety.validate()?;
         Ok(Self {
             scenario,
             safety,
             reference,
+            realism: Realism::NONE,
         })
+    }
+
+    /// The same job with sensors, actuators and passive joints of `realism`.
+    ///
+    /// # Errors
+    /// As [`Realism::validate`].
+    pub fn with_realism(mut self, realism: Realism) -> Result<Self, Error> {
+        realism.validate()?;
+        self.realism = realism;
+        Ok(self)
+    }
+
+    /// Its sensors, actuators and passive joints.
+    pub fn realism(&self) -> &Realism {
+        &self.realism
     }
 
     /// What it runs.
@@ -733,7 +801,21 @@ impl Job {
     pub fn controller(&self) -> Result<JobController, Error> {
         let sc = &self.scenario;
         let c = sc.controller.build(sc.nominal, sc.dt)?;
-        Ok(if self.safety.actuator.is_none() {
+        let real = &self.realism;
+        Ok(if !real.controller_side_is_ideal() {
+            let sensor = if real.sensing.is_off() {
+                None
+            } else {
+                Some(Sensor::new(real.sensing, sc.dt)?)
+            };
+            let actuator = if real.actuation.is_ideal() {
+                None
+            } else {
+                Some(Actuator::new(real.actuation, sc.dt)?)
+            };
+            let limited = Limited::new(c, self.safety.actuator, sc.dt)?;
+            JobController::Instrumented(Instrumented::new(limited, sensor, actuator))
+        } else if self.safety.actuator.is_none() {
             JobController::Bare(c)
         } else {
             JobController::Limited(Limited::new(c, self.safety.actuator, sc.dt)?)
@@ -747,7 +829,7 @@ impl Job {
     pub fn builtin_plant(&self) -> Result<BuiltinPlant, Error> {
         let sc = &self.scenario;
         match sc.plant {
-            Some(kind) => BuiltinPlant::new(kind, sc.true_leg, sc.dt),
+            Some(kind) => BuiltinPlant::new(kind, sc.true_leg, sc.dt)?.with_load(self.realism.joints),
             None => Err(Error::InvalidParam {
                 name: "plant",
                 value: f64::NAN,
@@ -791,11 +873,23 @@ impl Job {
             watch: options.watch.map(|w| w as &mut dyn Watch),
         };
         match options.plant {
+            // Another plant models its own joints: friction given here would be ignored.
+            Some(_) if !self.realism.joints.is_none() => Err(Error::InvalidParam {
+                name: "joints",
+                value: f64::NAN,
+                expected: "no joint friction or passive torques with a plant of its own \
+                           (they apply to the built-in plants only)",
+            }),
             Some(plant) => run(controller, plant, recorder, spec),
             // Monomorphised on the built-in plant: its step inlines into the loop.
             None => run(controller, &mut self.builtin_plant()?, recorder, spec),
         }
     }
+}
+
+/// Control steps of a run on `reference` (one fewer than its samples).
+fn samples_needed(reference: &[State]) -> usize {
+    reference.len().saturating_sub(1)
 }
 
 // --------------------------------------------------------------------------- batches
