@@ -33,19 +33,23 @@ from exoctl._core import (
 )
 from exoctl.result import Result
 from exoctl.scenario import (
+    ActuationSpec,
     DisturbanceSpec,
     ExoLinks,
+    JointSpec,
     LegScale,
     LegSpec,
     LimitsSpec,
     Params,
     ReferenceSpec,
     Scenario,
+    SensingSpec,
 )
 from exoctl.simulation import job_for, simulate, simulate_batch
 from exoctl.study import Study, run_study
 
 __all__ = [
+    "ActuationSpec",
     "ConfigError",
     "Controller",
     "DisturbanceSpec",
@@ -53,6 +57,7 @@ __all__ = [
     "ExoError",
     "ExoLinks",
     "JointLimitError",
+    "JointSpec",
     "LegParams",
     "LegScale",
     "LegSpec",
@@ -63,6 +68,7 @@ __all__ = [
     "ReferenceSpec",
     "Result",
     "Scenario",
+    "SensingSpec",
     "Study",
     "__version__",
     "controller_defaults",

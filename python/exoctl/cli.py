@@ -149,6 +149,13 @@ def _parser() -> argparse.ArgumentParser:
     )
     p.add_argument("--out", type=_out_dir, default=Path("out/paper"), help="output directory")
     p.add_argument("--plant", choices=PLANTS, default="continuous", help="plant model")
+    p.add_argument(
+        "--preset",
+        choices=("paper", "realistic"),
+        default="paper",
+        help="paper: the published setup; realistic: encoders, delay, motors, limits and "
+        "friction of docs/realism.md (Table 1 is still printed beside the published one)",
+    )
 
     r = sub.add_parser(
         "run", help="run one scenario file", description="Run a scenario file.", epilog=_EPILOG
@@ -531,9 +538,11 @@ def _status(outcome: _Outcome) -> int:
 
 
 def _cmd_paper(args: argparse.Namespace) -> int:
-    base = Scenario.paper(plant=args.plant)
+    preset = Scenario.realistic if args.preset == "realistic" else Scenario.paper
+    base = preset(plant=args.plant)
+    flags = f"--plant {base.plant}" + ("" if args.preset == "paper" else f" --preset {args.preset}")
     toml = (
-        f"# `exoctl paper --plant {base.plant}` ran this scenario with controller = "
+        f"# `exoctl paper {flags}` ran this scenario with controller = "
         + ", ".join(f'"{c}"' for c in CONTROLLERS)
         + "\n"
         + base.to_toml()
@@ -541,7 +550,10 @@ def _cmd_paper(args: argparse.Namespace) -> int:
     runs = {name: base.replace(controller=name) for name in CONTROLLERS}
     outcome = _produce("paper", runs, toml, args.out, args.force)
     rows = [r for k, res in outcome.results.items() if (r := _row(k, res)) is not None]
-    _Stdout.say(paper.format_comparison(rows, note=f"plant={base.plant}, N={base.n_steps}"))
+    note = f"plant={base.plant}, N={base.n_steps}"
+    if args.preset != "paper":
+        note += f", preset={args.preset}"
+    _Stdout.say(paper.format_comparison(rows, note=note))
     _Stdout.say()
     _Stdout.say(metrics.format_table(rows))
     for line in _summary_lines(outcome, base.n_steps):

@@ -30,12 +30,14 @@ import dataclasses
 import numbers
 import os
 import tomllib
-from collections.abc import Iterator, Mapping, Sequence
+from collections.abc import Callable, Iterator, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 import tomli_w
+from numpy.typing import NDArray
 
 from exoctl import _core, plants
 from exoctl import _validate as v
@@ -57,7 +59,10 @@ __all__ = [
     "CONTROLLERS",
     "DISTURBANCES",
     "PLANTS",
+    "VELOCITY_ESTIMATORS",
+    "ActuationSpec",
     "DisturbanceSpec",
+    "JointSpec",
     "ExoLinks",
     "LegScale",
     "LegSpec",
@@ -65,6 +70,7 @@ __all__ = [
     "Params",
     "ReferenceSpec",
     "Scenario",
+    "SensingSpec",
 ]
 
 #: Controller names (the core's list), in the order of the paper's Table 1.
@@ -73,6 +79,8 @@ CONTROLLERS: tuple[str, ...] = tuple(_core.CONTROLLERS)
 PLANTS: tuple[str, ...] = plants.names()
 #: Disturbance kinds (the core's list); see :class:`DisturbanceSpec`.
 DISTURBANCES: tuple[str, ...] = tuple(_core.DISTURBANCES)
+#: Velocity estimators of :class:`SensingSpec` (the core's list).
+VELOCITY_ESTIMATORS: tuple[str, ...] = tuple(_core.VELOCITY_ESTIMATORS)
 
 #: The paper's subject (Section 4): body mass in kg and height in m.
 PAPER_BODY_MASS = 72.6
@@ -415,23 +423,57 @@ class DisturbanceSpec:
 
     Attributes
     ----------
-    kind : {"none", "paper", "sin_time"}
+    kind : {"none", "paper", "sin_time", "table"}
         ``"paper"``: eq. (53), ``[A sin k, -A sin k]`` N·m with ``k`` the step index
         (errata item 15). ``"sin_time"``: ``[A sin(2 pi f t), -A sin(2 pi f t)]``.
-        ``"none"``: no disturbance.
+        ``"table"``: given samples, one ``(hip, knee)`` pair per step, from `values` or
+        the CSV file `path`. ``"none"``: no disturbance.
     amplitude : float
         ``A`` in N·m (>= 0); the paper uses 5.
     frequency : float
         ``f`` in Hz (>= 0), used by ``"sin_time"`` only.
+    path : str or None
+        ``"table"`` only: a CSV file with a header line and two columns, hip and knee
+        torque in N·m, one row per step (row ``k`` is step ``k``). :meth:`Scenario.load`
+        resolves a relative path against the scenario file's directory.
+    values : tuple of (float, float) or None
+        ``"table"`` only: the samples themselves, ``values[k] = (hip, knee)`` N·m (see
+        :meth:`from_array` and :meth:`from_function`).
+
+    A table needs a sample for every step of the run (more are ignored); the core checks
+    that when the job is built.
     """
 
     kind: str = "paper"
     amplitude: float = 5.0
     frequency: float = 1.0
+    path: str | None = field(default=None, metadata={"path": True})
+    values: tuple[tuple[float, float], ...] | None = None
 
     def __post_init__(self) -> None:
         v.choice("DisturbanceSpec.kind", self.kind, DISTURBANCES)
         _reals(self, ("amplitude", "frequency"), "DisturbanceSpec")
+        if self.path is not None:
+            if isinstance(self.path, os.PathLike):
+                object.__setattr__(self, "path", os.fspath(self.path))
+            elif not isinstance(self.path, str) or not self.path:
+                raise config_error(
+                    f"DisturbanceSpec.path must be a non-empty string or None, got {self.path!r}"
+                )
+        if self.values is not None:
+            rows = _table_rows(self.values, "DisturbanceSpec.values")
+            object.__setattr__(self, "values", rows)
+        if self.kind == "table":
+            if (self.path is None) == (self.values is None):
+                raise config_error(
+                    "DisturbanceSpec: kind 'table' needs exactly one of path (a CSV file) "
+                    "and values (the samples)"
+                )
+            return
+        if self.path is not None or self.values is not None:
+            raise config_error(
+                f"DisturbanceSpec: path and values are for kind 'table', not {self.kind!r}"
+            )
         _core_checked(
             "DisturbanceSpec:", _core.check_disturbance, self.kind, self.amplitude, self.frequency
         )
@@ -440,6 +482,214 @@ class DisturbanceSpec:
     def none(cls) -> DisturbanceSpec:
         """No disturbance."""
         return cls(kind="none", amplitude=0.0)
+
+    @classmethod
+    def from_array(cls, samples: Any) -> DisturbanceSpec:
+        """A ``"table"`` disturbance of the given samples.
+
+        Parameters
+        ----------
+        samples : array_like, shape (2, N) or (N, 2)
+            Hip and knee torque per step, N·m (a (2, 2) array is read as (N, 2)).
+
+        Returns
+        -------
+        DisturbanceSpec
+        """
+        a = np.asarray(samples, dtype=np.float64)
+        if a.ndim == 2 and a.shape[0] == 2 and a.shape[1] != 2:
+            a = a.T
+        return cls(kind="table", amplitude=0.0, values=_table_rows(a, "DisturbanceSpec.values"))
+
+    @classmethod
+    def from_function(
+        cls, function: Callable[[float], Any], *, dt: float, duration: float
+    ) -> DisturbanceSpec:
+        """A ``"table"`` disturbance sampled from ``function(t)`` at ``t_k = k dt``.
+
+        The function is called once per step here, before any run, and the samples are
+        stored (so the scenario stays plain data: it saves, loads and runs in a batch
+        like any other); it is not called during the run and cannot see the state.
+
+        Parameters
+        ----------
+        function : callable
+            ``function(t) -> (hip, knee)`` in N·m, for ``t`` in s.
+        dt, duration : float
+            The scenario's time grid (``N = duration / dt`` samples).
+
+        Returns
+        -------
+        DisturbanceSpec
+        """
+        n = _core.steps_for(dt, duration)
+        return cls.from_array([function(k * dt) for k in range(n)])
+
+    def samples(self) -> NDArray[np.float64] | None:
+        """The table's samples, shape ``(2, N)``; ``None`` for the other kinds.
+
+        Returns
+        -------
+        ndarray or None
+
+        Raises
+        ------
+        ConfigError
+            If the CSV file is malformed.
+        OSError
+            If it cannot be read.
+        """
+        if self.kind != "table":
+            return None
+        if self.values is not None:
+            return np.ascontiguousarray(np.asarray(self.values, dtype=np.float64).T)
+        assert self.path is not None
+        try:
+            a = np.loadtxt(self.path, delimiter=",", skiprows=1, ndmin=2, dtype=np.float64)
+        except ValueError as exc:
+            raise config_error(f"DisturbanceSpec.path {self.path!r}: {exc}") from None
+        if a.shape[1] != 2 or a.shape[0] == 0:
+            raise config_error(
+                f"DisturbanceSpec.path {self.path!r}: expected a header line and rows of "
+                f"2 columns (hip, knee), got shape {a.shape}"
+            )
+        return np.ascontiguousarray(a.T)
+
+
+def _table_rows(values: Any, name: str) -> tuple[tuple[float, float], ...]:
+    """Rows ``(hip, knee)`` of floats from an (N, 2) array-like (finiteness: the core's)."""
+    try:
+        a = np.asarray(values, dtype=np.float64)
+    except (TypeError, ValueError):
+        raise config_error(f"{name} must be rows of 2 real numbers") from None
+    if a.ndim != 2 or a.shape[1] != 2 or a.shape[0] == 0:
+        raise config_error(f"{name} must have shape (N, 2) with N >= 1, got {a.shape}")
+    return tuple((float(h), float(k)) for h, k in a)
+
+
+# --------------------------------------------------------------------------- realism
+
+
+@dataclass(frozen=True)
+class SensingSpec:
+    """What the controller sees: encoders, noise and a velocity estimate (``[sensing]``).
+
+    The default is the paper's exact state; :class:`Scenario` stores it as ``None``.
+    Ranges are the core's (``exoctl._core.check_realism``); see ``docs/realism.md``.
+
+    Attributes
+    ----------
+    counts : tuple of 2 ints or None
+        Encoder counts per revolution (hip, knee); ``None``: exact angles.
+    noise : tuple of 2 floats
+        Standard deviation of additive Gaussian angle noise, rad (>= 0).
+    velocity : {"true", "backward_difference", "low_pass", "levant"}
+        The velocity the controller sees: exact; the backward difference of the measured
+        angle; that difference through a first-order low-pass of `cutoff` Hz; Levant's
+        robust exact differentiator with bound `lipschitz` and gains `lambda0`,
+        `lambda1`.
+    cutoff : float
+        Low-pass cutoff, Hz (> 0).
+    lipschitz : float
+        Levant's ``L``, a bound on the measured angle's second derivative, rad/s² (> 0).
+    lambda0, lambda1 : float
+        Levant's gains (> 0); defaults 1.1 and 1.5 (Levant 1998, 2003).
+    seed : int
+        Seed of the noise generator (>= 0): a seed gives the same noise in every run.
+    """
+
+    counts: tuple[int, int] | None = None
+    noise: tuple[float, float] = (0.0, 0.0)
+    velocity: str = "true"
+    cutoff: float = 50.0
+    lipschitz: float = 200.0
+    lambda0: float = float(_core.LEVANT_LAMBDA0)
+    lambda1: float = float(_core.LEVANT_LAMBDA1)
+    seed: int = 0
+
+    def __post_init__(self) -> None:
+        if self.counts is not None:
+            c = tuple(self.counts) if isinstance(self.counts, Sequence) else ()
+            if len(c) != 2 or isinstance(self.counts, str):
+                raise config_error(
+                    f"SensingSpec.counts must be 2 integers or None, got {self.counts!r}"
+                )
+            object.__setattr__(
+                self, "counts", tuple(v.integer("SensingSpec.counts", n) for n in c)
+            )
+        object.__setattr__(self, "noise", v.real_vector("SensingSpec.noise", self.noise, 2))
+        v.choice("SensingSpec.velocity", self.velocity, VELOCITY_ESTIMATORS)
+        _reals(self, ("cutoff", "lipschitz", "lambda0", "lambda1"), "SensingSpec")
+        object.__setattr__(self, "seed", v.integer("SensingSpec.seed", self.seed, minimum=0))
+        _core_checked("SensingSpec:", _core.check_realism, to_table(self), None, None)
+
+
+@dataclass(frozen=True)
+class ActuationSpec:
+    """How the torque reaches the joints: delay and motor dynamics (``[actuation]``).
+
+    Torque and rate limits stay in :class:`LimitsSpec` (they act on the command, before
+    the delay). The default is the paper's ideal loop; :class:`Scenario` stores it as
+    ``None``.
+
+    Attributes
+    ----------
+    delay : int
+        Computation delay in samples: the torque computed from ``x(k)`` acts at step
+        ``k + delay`` (0 ..= ``exoctl._core.MAX_DELAY``).
+    bandwidth : float or None
+        First-order motor torque bandwidth, Hz (> 0); ``None``: ideal motors.
+    """
+
+    delay: int = 0
+    bandwidth: float | None = None
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "delay", v.integer("ActuationSpec.delay", self.delay, minimum=0))
+        if self.bandwidth is not None:
+            object.__setattr__(self, "bandwidth", v.real("ActuationSpec.bandwidth", self.bandwidth))
+        _core_checked("ActuationSpec:", _core.check_realism, None, to_table(self), None)
+
+
+@dataclass(frozen=True)
+class JointSpec:
+    """Passive torques at the plant's joints (``[joints]``): drive friction and the human
+    joint's passive stiffness and damping.
+
+    Per joint the plant gets ``-(coulomb tanh(qd / velocity_scale) + (viscous + damping)
+    qd + stiffness (q - rest))`` N·m, inside its integration. The built-in plants only:
+    a Python or OpenSim plant models its own joints, and a run of one with non-zero
+    values here is refused. The default is none; :class:`Scenario` stores it as ``None``.
+
+    Attributes
+    ----------
+    coulomb : tuple of 2 floats
+        Coulomb friction torque, N·m (>= 0).
+    viscous : tuple of 2 floats
+        Viscous friction, N·m·s/rad (>= 0).
+    velocity_scale : float
+        Velocity over which the Coulomb term changes sign (``tanh``), rad/s (> 0).
+    stiffness : tuple of 2 floats
+        Passive stiffness of the human joint, N·m/rad (>= 0).
+    damping : tuple of 2 floats
+        Passive damping of the human joint, N·m·s/rad (>= 0).
+    rest : tuple of 2 floats
+        Rest angle of the passive stiffness, rad.
+    """
+
+    coulomb: tuple[float, float] = (0.0, 0.0)
+    viscous: tuple[float, float] = (0.0, 0.0)
+    velocity_scale: float = 0.01
+    stiffness: tuple[float, float] = (0.0, 0.0)
+    damping: tuple[float, float] = (0.0, 0.0)
+    rest: tuple[float, float] = (0.0, 0.0)
+
+    def __post_init__(self) -> None:
+        for name in ("coulomb", "viscous", "stiffness", "damping", "rest"):
+            pair = v.real_vector(f"JointSpec.{name}", getattr(self, name), 2)
+            object.__setattr__(self, name, pair)
+        _reals(self, ("velocity_scale",), "JointSpec")
+        _core_checked("JointSpec:", _core.check_realism, None, None, to_table(self))
 
 
 # --------------------------------------------------------------------------- limits
@@ -501,6 +751,17 @@ class LimitsSpec:
         return {k: None if getattr(self, k) is None else list(getattr(self, k)) for k in _LIMITS}
 
 
+#: :meth:`Scenario.realistic`'s sensors: 14-bit encoders (2**14 counts per revolution),
+#: no extra noise, the velocity from Levant's differentiator with the literature's gains
+#: and ``L`` = 200 rad/s² (above the reference's peak |q̈|; docs/realism.md).
+REALISTIC_SENSING = SensingSpec(
+    counts=(2**14, 2**14), noise=(0.0, 0.0), velocity="levant", lipschitz=200.0
+)
+#: :meth:`Scenario.realistic`'s actuation: one sample of delay, 20 Hz motors.
+REALISTIC_ACTUATION = ActuationSpec(delay=1, bandwidth=20.0)
+#: :meth:`Scenario.realistic`'s joint friction (an assumption, see docs/realism.md).
+REALISTIC_JOINTS = JointSpec(coulomb=(2.0, 2.0), viscous=(1.0, 1.0), velocity_scale=0.01)
+
 #: The fields of :class:`LimitsSpec`, as ``exoctl._core.Job`` names them.
 _LIMITS = ("max_torque", "max_rate", "joint_min", "joint_max")
 
@@ -550,6 +811,13 @@ class Scenario:
         ``exoctl._core.MAX_STEPS``.
     limits : LimitsSpec
         Actuator and joint limits; none by default (the paper has none).
+    sensing : SensingSpec or None
+        Encoders, noise and velocity estimate; ``None`` (and the default spec, stored as
+        ``None``): the exact state, the paper's loop.
+    actuation : ActuationSpec or None
+        Computation delay and motor dynamics; ``None``: the paper's ideal loop.
+    joints : JointSpec or None
+        Friction and passive torques at the built-in plant's joints; ``None``: none.
 
     Raises
     ------
@@ -574,6 +842,9 @@ class Scenario:
     dt: float = 0.001
     duration: float = 3.0
     limits: LimitsSpec = field(default_factory=LimitsSpec)
+    sensing: SensingSpec | None = None
+    actuation: ActuationSpec | None = None
+    joints: JointSpec | None = None
 
     def __post_init__(self) -> None:
         if isinstance(self.controller, str):
@@ -598,6 +869,20 @@ class Scenario:
                 raise config_error(
                     f"Scenario.{name} must be a {cls.__name__}, got {type(value).__name__}"
                 )
+        for name, cls in (
+            ("sensing", SensingSpec),
+            ("actuation", ActuationSpec),
+            ("joints", JointSpec),
+        ):
+            value = getattr(self, name)
+            if value is not None and not isinstance(value, cls):
+                raise config_error(
+                    f"Scenario.{name} must be a {cls.__name__} or None, got {type(value).__name__}"
+                )
+            if value == cls():
+                # The ideal part is no part: one spelling, so equal scenarios compare equal
+                # and the paper's TOML has no empty sections.
+                object.__setattr__(self, name, None)
         if self.true_leg is not None and not isinstance(self.true_leg, LegSpec):
             raise config_error(
                 f"Scenario.true_leg must be a LegSpec or None, got {type(self.true_leg).__name__}"
@@ -700,6 +985,36 @@ class Scenario:
             initial_error=(0.0, PAPER_KNEE_INITIAL_ERROR, 0.0, 0.0),
             dt=0.001,
             duration=3.0,
+        )
+
+    @classmethod
+    def realistic(cls, plant: str = "continuous") -> Scenario:
+        """Return the paper's setup on a plausible exoskeleton (``docs/realism.md`` gives
+        every value's source).
+
+        The paper's reference, leg, disturbance, gains and 1 kHz loop, plus: 14-bit
+        encoders (:data:`REALISTIC_SENSING`, velocity from Levant's differentiator), one
+        sample of computation delay and first-order motors (:data:`REALISTIC_ACTUATION`),
+        the documented exoskeleton torque, rate and joint limits
+        (:meth:`LimitsSpec.exoskeleton`) and joint friction (:data:`REALISTIC_JOINTS`,
+        built-in plants only: with an OpenSim plant the friction is left out, the model
+        has its own joints).
+
+        Parameters
+        ----------
+        plant : str
+            As in :meth:`paper`.
+
+        Returns
+        -------
+        Scenario
+        """
+        base = cls.paper(plant=plant)
+        return base.replace(
+            sensing=REALISTIC_SENSING,
+            actuation=REALISTIC_ACTUATION,
+            limits=LimitsSpec.exoskeleton(),
+            joints=REALISTIC_JOINTS if plants.get(plant).in_core else None,
         )
 
     def replace(self, **changes: Any) -> Scenario:

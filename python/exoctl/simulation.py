@@ -22,6 +22,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from exoctl import _core, plants
+from exoctl._codec import to_table
 from exoctl.result import SERIES, Result
 from exoctl.scenario import ReferenceSpec, Scenario
 
@@ -122,6 +123,7 @@ def job_for(scenario: Scenario) -> _core.Job:
         raise TypeError(f"expected a Scenario, got {type(scenario).__name__}")
     entry = plants.get(scenario.plant)
     disturbance = scenario.disturbance
+    samples = disturbance.samples()
     return _core.Job(
         reference=reference_for(scenario),
         leg=scenario.leg.build(),
@@ -135,7 +137,16 @@ def job_for(scenario: Scenario) -> _core.Job:
         amplitude=disturbance.amplitude,
         frequency=disturbance.frequency,
         **scenario.limits.to_core(),
+        disturbance_samples=samples,
+        sensing=_section(scenario.sensing),
+        actuation=_section(scenario.actuation),
+        joints=_section(scenario.joints),
     )
+
+
+def _section(spec: object | None) -> dict[str, object] | None:
+    """A realism section as the core reads it (None: the ideal part)."""
+    return None if spec is None else to_table(spec)
 
 
 def simulate(scenario: Scenario, *, plant: plants.PlantProtocol | None = None) -> Result:

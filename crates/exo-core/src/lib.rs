@@ -62,6 +62,7 @@ pub use error::Error;
 /// The types most programs need.
 pub mod prelude {
     pub use crate::Error;
+    pub use crate::actuation::{ActuationSpec, Actuator, Instrumented};
     pub use crate::control::{
         Afoftsmc, AfoftsmcParams, AnyController, ControlOutput, Controller, ControllerConfig, Csmc,
         CsmcParams, FractionalAt, Ftsmc, FtsmcLaw, FtsmcParams,
@@ -74,10 +75,9 @@ pub mod prelude {
         BuiltinPlant, ContinuousPlant, DEFAULT_SUBSTEPS, Disturbance, JointLoad, MAX_SUBSTEPS,
         Plant, PlantKind, PlantModel,
     };
-    pub use crate::actuation::{ActuationSpec, Actuator, Instrumented};
     pub use crate::sensing::{SensingSpec, Sensor, Velocity};
     pub use crate::sim::{
-        EveryStep, Job, JobController, Loop, MAX_STEPS, Realism, Recorder, RunOptions, Safety, Sample,
-        Scenario, Trace, TraceSeries, Watch, run, simulate_batch,
+        EveryStep, Job, JobController, Loop, MAX_STEPS, Realism, Recorder, RunOptions, Safety,
+        Sample, Scenario, Trace, TraceSeries, Watch, run, simulate_batch,
     };
 }

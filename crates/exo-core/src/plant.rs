@@ -450,9 +450,7 @@ impl Plant for BuiltinPlant {
         self.x = match (&self.model, &self.load) {
             (m, None) => m.step(x, tau),
             (PlantModel::Discrete(m), Some(l)) => m.step(x, &(tau + l.torque(&x.q, &x.qd))),
-            (PlantModel::Continuous(p), Some(l)) => {
-                p.step_with(x, |q, qd| tau + l.torque(q, qd))
-            }
+            (PlantModel::Continuous(p), Some(l)) => p.step_with(x, |q, qd| tau + l.torque(q, qd)),
         };
         Ok(self.x)
     }

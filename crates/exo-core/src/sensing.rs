@@ -411,7 +411,10 @@ mod tests {
         let var = sq / (2 * n) as f64 - m * m;
         // 4 standard errors of the mean and of the variance for 4e4 samples.
         assert!(m.abs() < 4.0 / 200.0, "mean {m}");
-        assert!((var - 1.0).abs() < 4.0 * (2.0f64 / 4e4).sqrt(), "variance {var}");
+        assert!(
+            (var - 1.0).abs() < 4.0 * (2.0f64 / 4e4).sqrt(),
+            "variance {var}"
+        );
         let first = Gaussian::new(7).pair();
         g.reset();
         assert_eq!(g.pair(), first);

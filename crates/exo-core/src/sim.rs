@@ -829,7 +829,9 @@ impl Job {
     pub fn builtin_plant(&self) -> Result<BuiltinPlant, Error> {
         let sc = &self.scenario;
         match sc.plant {
-            Some(kind) => BuiltinPlant::new(kind, sc.true_leg, sc.dt)?.with_load(self.realism.joints),
+            Some(kind) => {
+                BuiltinPlant::new(kind, sc.true_leg, sc.dt)?.with_load(self.realism.joints)
+            }
             None => Err(Error::InvalidParam {
                 name: "plant",
                 value: f64::NAN,

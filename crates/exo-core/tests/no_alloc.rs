@@ -218,3 +218,71 @@ fn runner_does_not_allocate_into_preallocated_trace() {
     assert_eq!(allocations() - before, 0);
     assert_eq!(trace.len(), 3000);
 }
+
+/// The realism components (encoders, noise, each velocity estimator, delay, motor
+/// dynamics, joint friction) add no allocation to a step: their memory is made when they
+/// are built.
+#[test]
+fn sensing_actuation_and_friction_do_not_allocate() {
+    use exo_core::sensing::{LEVANT_LAMBDA0, LEVANT_LAMBDA1};
+    let leg = LegParams::paper_subject();
+    let dt = PAPER_DT;
+    let reference = common::gait_reference(3000, dt);
+    let load = JointLoad {
+        coulomb: [2.0, 2.0],
+        viscous: [1.0, 1.0],
+        ..JointLoad::NONE
+    };
+    let estimators = [
+        Velocity::BackwardDifference,
+        Velocity::LowPass { cutoff: 50.0 },
+        Velocity::Levant {
+            lipschitz: 200.0,
+            lambda0: LEVANT_LAMBDA0,
+            lambda1: LEVANT_LAMBDA1,
+        },
+    ];
+    for cfg in common::paper_controllers() {
+        for velocity in estimators {
+            let sensing = SensingSpec {
+                counts: Some([1 << 14; 2]),
+                noise: [1e-4, 1e-4],
+                velocity,
+                seed: 9,
+            };
+            let actuation = ActuationSpec {
+                delay: 3,
+                bandwidth: Some(20.0),
+            };
+            let limited =
+                Limited::new(cfg.build(leg, dt).unwrap(), ActuatorLimits::EXOSKELETON, dt).unwrap();
+            let mut ctrl = Instrumented::new(
+                limited,
+                Some(Sensor::new(sensing, dt).unwrap()),
+                Some(Actuator::new(actuation, dt).unwrap()),
+            );
+            let mut plant = BuiltinPlant::new(PlantKind::default(), leg, dt)
+                .unwrap()
+                .with_load(load)
+                .unwrap();
+            let mut trace = Trace::new(3000).unwrap();
+            let before = allocations();
+            let _ = run(
+                &mut ctrl,
+                &mut plant,
+                &mut trace,
+                Loop {
+                    reference: &reference,
+                    x0: reference[0],
+                    disturbance: &Disturbance::PAPER,
+                    dt,
+                    joint_range: None,
+                    watch: None,
+                },
+            );
+            ctrl.reset();
+            assert_eq!(allocations() - before, 0, "{} {:?}", cfg.name(), velocity);
+            assert!(trace.len() > 100);
+        }
+    }
+}

@@ -19,6 +19,7 @@ use crate::convert::{Count, Real, reals};
 use crate::errors::{PyExoError, config_error};
 use crate::leg::PyLeg;
 use crate::params::{config_from_dict, config_to_dict};
+use crate::realism::realism_from;
 
 /// A read-only view of `a`.
 fn frozen<'py, T>(a: Bound<'py, T>) -> PyResult<Bound<'py, T>> {
@@ -187,6 +188,42 @@ impl PyJob {
     }
 }
 
+/// The disturbance `kind`; `table` takes its samples, shape `(2, N)` (hip, knee).
+fn disturbance_from(
+    py: Python<'_>,
+    kind: &str,
+    amplitude: f64,
+    frequency: f64,
+    samples: Option<&PyReadonlyArray2<'_, f64>>,
+) -> PyResult<Disturbance> {
+    match (kind, samples) {
+        ("table", Some(a)) => {
+            let a = a.as_array();
+            if a.nrows() != 2 {
+                return Err(config_error(
+                    py,
+                    format!(
+                        "disturbance_samples must have shape (2, N), got {:?}",
+                        a.shape()
+                    ),
+                ));
+            }
+            let values: Arc<[nalgebra::Vector2<f64>]> = a
+                .row(0)
+                .iter()
+                .zip(a.row(1).iter())
+                .map(|(h, k)| nalgebra::Vector2::new(*h, *k))
+                .collect();
+            Disturbance::table(values).map_err(|e| PyExoError(e).into())
+        }
+        (_, Some(_)) => Err(config_error(
+            py,
+            format!("disturbance_samples are for disturbance 'table', not {kind:?}"),
+        )),
+        _ => Disturbance::from_name(kind, amplitude, frequency).map_err(|e| PyExoError(e).into()),
+    }
+}
+
 /// `Some([f64; 2])` from an optional pair of reals.
 fn pair(py: Python<'_>, name: &str, v: Option<&Bound<'_, PyAny>>) -> PyResult<Option<[f64; 2]>> {
     match v {
@@ -216,7 +253,7 @@ pub fn safety_from(
 impl PyJob {
     /// Builds and validates a job; see the stub for the arguments.
     #[new]
-    #[pyo3(signature = (*, reference, leg, controller, params = None, true_leg = None, plant = Some("continuous"), substeps = Count(2), initial_error = None, disturbance = "none", amplitude = Real(0.0), frequency = Real(0.0), max_torque = None, max_rate = None, joint_min = None, joint_max = None), text_signature = "(*, reference, leg, controller, params=None, true_leg=None, plant='continuous', substeps=2, initial_error=None, disturbance='none', amplitude=0.0, frequency=0.0, max_torque=None, max_rate=None, joint_min=None, joint_max=None)")]
+    #[pyo3(signature = (*, reference, leg, controller, params = None, true_leg = None, plant = Some("continuous"), substeps = Count(2), initial_error = None, disturbance = "none", amplitude = Real(0.0), frequency = Real(0.0), max_torque = None, max_rate = None, joint_min = None, joint_max = None, disturbance_samples = None, sensing = None, actuation = None, joints = None), text_signature = "(*, reference, leg, controller, params=None, true_leg=None, plant='continuous', substeps=2, initial_error=None, disturbance='none', amplitude=0.0, frequency=0.0, max_torque=None, max_rate=None, joint_min=None, joint_max=None, disturbance_samples=None, sensing=None, actuation=None, joints=None)")]
     #[allow(clippy::too_many_arguments)]
     fn new(
         py: Python<'_>,
@@ -235,6 +272,10 @@ impl PyJob {
         max_rate: Option<Bound<'_, PyAny>>,
         joint_min: Option<Bound<'_, PyAny>>,
         joint_max: Option<Bound<'_, PyAny>>,
+        disturbance_samples: Option<PyReadonlyArray2<'_, f64>>,
+        sensing: Option<Bound<'_, PyDict>>,
+        actuation: Option<Bound<'_, PyDict>>,
+        joints: Option<Bound<'_, PyDict>>,
     ) -> PyResult<Self> {
         let r = reference.get();
         let dt = r.dt;
@@ -257,8 +298,13 @@ impl PyJob {
             true_leg: true_leg.unwrap_or(leg).0,
             controller: config,
             plant,
-            disturbance: Disturbance::from_name(disturbance, amplitude.0, frequency.0)
-                .map_err(PyExoError)?,
+            disturbance: disturbance_from(
+                py,
+                disturbance,
+                amplitude.0,
+                frequency.0,
+                disturbance_samples.as_ref(),
+            )?,
             // A Reference has at least 2 samples (checked when it was built).
             x0: initial_state(
                 r.states.first().unwrap_or(&State::default()),
@@ -273,7 +319,10 @@ impl PyJob {
             joint_min.as_ref(),
             joint_max.as_ref(),
         )?;
-        let job = Job::new(scenario, safety, Arc::clone(&r.states)).map_err(PyExoError)?;
+        let realism = realism_from(py, sensing.as_ref(), actuation.as_ref(), joints.as_ref())?;
+        let job = Job::new(scenario, safety, Arc::clone(&r.states))
+            .and_then(|j| j.with_realism(realism))
+            .map_err(PyExoError)?;
         Ok(Self {
             job,
             reference: reference.unbind(),

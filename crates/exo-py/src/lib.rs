@@ -11,6 +11,7 @@ mod job;
 mod leg;
 mod params;
 mod plant;
+mod realism;
 mod sim;
 
 use pyo3::prelude::*;
@@ -30,6 +31,8 @@ mod _core {
     use crate::leg::PyLeg;
     #[pymodule_export]
     use crate::params::controller_params;
+    #[pymodule_export]
+    use crate::realism::check_realism;
     #[pymodule_export]
     use crate::sim::{
         batch_threads, check_controller, check_disturbance, check_limits, check_plant,
@@ -55,6 +58,10 @@ mod _core {
         m.add("CONTROLLERS", ControllerConfig::NAMES.to_vec())?;
         m.add("PLANTS", PlantKind::NAMES.to_vec())?;
         m.add("DISTURBANCES", Disturbance::NAMES.to_vec())?;
+        m.add("VELOCITY_ESTIMATORS", Velocity::NAMES.to_vec())?;
+        m.add("MAX_DELAY", exo_core::actuation::MAX_DELAY)?;
+        m.add("LEVANT_LAMBDA0", exo_core::sensing::LEVANT_LAMBDA0)?;
+        m.add("LEVANT_LAMBDA1", exo_core::sensing::LEVANT_LAMBDA1)?;
         Ok(())
     }
 }
