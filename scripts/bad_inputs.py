@@ -25,7 +25,18 @@ from importlib import resources
 from pathlib import Path
 
 import exoctl
-from exoctl import DisturbanceSpec, LegSpec, LimitsSpec, ReferenceSpec, Scenario, cli, reference
+from exoctl import (
+    ActuationSpec,
+    DisturbanceSpec,
+    JointSpec,
+    LegSpec,
+    LimitsSpec,
+    ReferenceSpec,
+    Scenario,
+    SensingSpec,
+    cli,
+    reference,
+)
 from exoctl._io import OutputSet
 
 PAPER = Scenario.paper()
@@ -117,6 +128,26 @@ CASES: list[tuple[str, Callable[[], object]]] = [
     ("0 harmonics", lambda: ReferenceSpec(harmonics=0)),
     ("torque limit 0", lambda: LimitsSpec(max_torque=(0.0, 10.0))),
     ("joint min without max", lambda: LimitsSpec(joint_min=(0.0, 0.0))),
+    ("encoder of 1 count per revolution", lambda: SensingSpec(counts=(1, 16384))),
+    ("negative angle noise", lambda: SensingSpec(noise=(-1e-3, 0.0))),
+    ("unknown velocity estimator", lambda: SensingSpec(velocity="kalman")),
+    ("low-pass cutoff 0 Hz", lambda: SensingSpec(velocity="low_pass", cutoff=0.0)),
+    ("Levant bound L = 0", lambda: SensingSpec(velocity="levant", lipschitz=0.0)),
+    ("negative noise seed", lambda: SensingSpec(seed=-1)),
+    ("delay of 2000 samples", lambda: ActuationSpec(delay=2000)),
+    ("actuator bandwidth -5 Hz", lambda: ActuationSpec(bandwidth=-5.0)),
+    ("negative Coulomb friction", lambda: JointSpec(coulomb=(-1.0, 0.0))),
+    ("friction velocity scale 0", lambda: JointSpec(velocity_scale=0.0)),
+    (
+        "table disturbance without samples",
+        lambda: DisturbanceSpec(kind="table", amplitude=0.0),
+    ),
+    (
+        "table disturbance shorter than the run",
+        lambda: exoctl.simulate(
+            PAPER.replace(disturbance=DisturbanceSpec.from_array([[1.0, 1.0]] * 10))
+        ),
+    ),
     (
         "leg with both Winter and explicit parameters",
         lambda: LegSpec(

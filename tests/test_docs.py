@@ -66,3 +66,18 @@ def test_plants_doc_examples_run(tmp_path, monkeypatch) -> None:
     finally:
         plants._REGISTRY.pop("damped-leg", None)
         sys.modules.pop("doc_plants_example", None)
+
+
+def test_realism_table_is_what_the_script_prints() -> None:
+    proc = subprocess.run(
+        [sys.executable, str(REPO / "scripts" / "realism_table.py")],
+        capture_output=True,
+        text=True,
+        check=True,
+        cwd=REPO,
+    )
+    doc = (REPO / "docs" / "realism.md").read_text(encoding="utf-8")
+    blocks = proc.stdout.strip().split("\n\n")
+    assert len(blocks) == 2 and blocks[1].count("\n") >= 30, blocks
+    for block in blocks:
+        assert block in doc, "docs/realism.md is stale: rerun scripts/realism_table.py"

@@ -13,11 +13,15 @@ __all__ = [
     "CONTROLLERS",
     "DEFAULT_SUBSTEPS",
     "DISTURBANCES",
+    "LEVANT_LAMBDA0",
+    "LEVANT_LAMBDA1",
     "MAX_BATCH_STEPS",
+    "MAX_DELAY",
     "MAX_MEMORY",
     "MAX_STEPS",
     "MAX_SUBSTEPS",
     "PLANTS",
+    "VELOCITY_ESTIMATORS",
     "ConfigError",
     "Controller",
     "DivergenceError",
@@ -34,6 +38,7 @@ __all__ = [
     "check_disturbance",
     "check_limits",
     "check_plant",
+    "check_realism",
     "controller_defaults",
     "controller_params",
     "disturbance_series",
@@ -62,6 +67,13 @@ CONTROLLERS: list[str]
 PLANTS: list[str]
 #: Disturbance kinds.
 DISTURBANCES: list[str]
+#: The velocity estimators of a ``[sensing]`` section.
+VELOCITY_ESTIMATORS: list[str]
+#: The longest computation delay, samples.
+MAX_DELAY: int
+#: Levant's differentiator gains from the literature (Levant 1998, 2003).
+LEVANT_LAMBDA0: float
+LEVANT_LAMBDA1: float
 
 _Array = NDArray[np.float64]
 _ParamValue = float | list[float] | int | str
@@ -296,6 +308,13 @@ def check_plant(name: str, substeps: int = 2) -> None:
 def check_disturbance(kind: str, amplitude: float, frequency: float) -> None:
     """Check a disturbance (ConfigError if invalid)."""
 
+def check_realism(
+    sensing: Mapping[str, object] | None = None,
+    actuation: Mapping[str, object] | None = None,
+    joints: Mapping[str, object] | None = None,
+) -> None:
+    """Check the ``[sensing]``, ``[actuation]`` and ``[joints]`` sections as a job would."""
+
 def check_limits(
     max_torque: Sequence[float] | None = None,
     max_rate: Sequence[float] | None = None,
@@ -343,6 +362,10 @@ class Job:
         max_rate: Sequence[float] | None = None,
         joint_min: Sequence[float] | None = None,
         joint_max: Sequence[float] | None = None,
+        disturbance_samples: _Array | None = None,
+        sensing: Mapping[str, object] | None = None,
+        actuation: Mapping[str, object] | None = None,
+        joints: Mapping[str, object] | None = None,
     ) -> Job: ...
     @property
     def reference(self) -> Reference: ...

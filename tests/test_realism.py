@@ -1,0 +1,171 @@
+"""Sensing, actuation, joint friction, table disturbances and the realistic preset from
+Python: the paper is unchanged, a seed repeats, the sections round-trip through TOML and
+bad values are ConfigErrors naming the field."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import exoctl
+from exoctl import (
+    ActuationSpec,
+    ConfigError,
+    DisturbanceSpec,
+    JointSpec,
+    Scenario,
+    SensingSpec,
+)
+
+SHORT = 0.5
+
+
+def _short(sc: Scenario) -> Scenario:
+    return sc.replace(duration=SHORT)
+
+
+def _same(a: exoctl.Result, b: exoctl.Result) -> bool:
+    return all(np.array_equal(getattr(a, k), getattr(b, k)) for k in ("q", "qd", "tau", "s"))
+
+
+@pytest.mark.parametrize("controller", ["csmc", "ftsmc", "afoftsmc"])
+@pytest.mark.parametrize("plant", ["continuous", "discrete"])
+def test_ideal_sections_are_the_paper_bit_for_bit(controller: str, plant: str) -> None:
+    paper = _short(Scenario.paper(plant=plant).replace(controller=controller))
+    ideal = paper.replace(
+        sensing=SensingSpec(counts=None, noise=(0.0, 0.0), velocity="true", seed=7),
+        actuation=ActuationSpec(delay=0, bandwidth=None),
+        joints=JointSpec(),
+    )
+    # The ideal parts are stored as None: one spelling, the paper's TOML unchanged.
+    assert ideal.actuation is None and ideal.joints is None
+    assert _same(exoctl.simulate(paper), exoctl.simulate(ideal))
+    assert "[sensing]" not in Scenario.paper().to_toml()
+
+
+def test_delay_one_shifts_the_applied_torque_when_the_command_ignores_the_state() -> None:
+    # A plant that never moves makes every step's command depend on the reference only,
+    # so the delayed run's torque is the undelayed one, one sample later.
+    class Frozen:
+        def reset(self, x0: object) -> None:
+            self.x = np.array(x0, dtype=float)
+
+        def step(self, tau: object) -> np.ndarray:
+            return self.x
+
+    sc = _short(Scenario.paper().replace(controller="csmc"))
+    now = exoctl.simulate(sc, plant=Frozen())
+    late = exoctl.simulate(sc.replace(actuation=ActuationSpec(delay=1)), plant=Frozen())
+    assert np.array_equal(late.tau[:, 0], [0.0, 0.0])
+    assert np.array_equal(late.tau[:, 1:], now.tau[:, :-1])
+
+
+def _noisy(seed: int) -> Scenario:
+    return _short(
+        Scenario.paper().replace(
+            controller="csmc",
+            sensing=SensingSpec(
+                counts=(2**14, 2**14), noise=(1e-4, 1e-4), velocity="levant", seed=seed
+            ),
+        )
+    )
+
+
+def test_noise_repeats_per_seed_alone_and_in_batches_of_any_size() -> None:
+    seeds = [1, 2, 1, 3]
+    alone = [exoctl.simulate(_noisy(s)) for s in seeds]
+    assert _same(alone[0], alone[2])
+    assert not _same(alone[0], alone[1])
+    for chunk in (1, 3, 4):
+        for start in range(0, len(seeds), chunk):
+            part = seeds[start : start + chunk]
+            batch = exoctl.simulate_batch([_noisy(s) for s in part])
+            for i, res in enumerate(batch):
+                assert _same(res, alone[start + i])
+
+
+def test_realistic_preset_round_trips_through_toml(tmp_path: Path) -> None:
+    sc = Scenario.realistic()
+    assert sc.sensing is not None and sc.sensing.counts == (16384, 16384)
+    assert sc.actuation == ActuationSpec(delay=1, bandwidth=20.0)
+    assert Scenario.from_toml(sc.to_toml()) == sc
+    sc.save(tmp_path / "realistic.toml")
+    assert Scenario.load(tmp_path / "realistic.toml") == sc
+    # CSMC runs under it within the exoskeleton's torque limit (AFOFTSMC with the paper's
+    # gains does not: docs/realism.md).
+    res = exoctl.simulate(_short(sc.replace(controller="csmc")))
+    assert np.all(np.abs(res.tau) <= 100.0)
+
+
+def test_table_disturbance_from_array_csv_and_function(tmp_path: Path) -> None:
+    paper = _short(Scenario.paper())
+    n = paper.n_steps
+    k = np.arange(n)
+    sin = np.vstack([5.0 * np.sin(k), -5.0 * np.sin(k)])
+    ref = exoctl.simulate(paper)
+    from_array = exoctl.simulate(paper.replace(disturbance=DisturbanceSpec.from_array(sin)))
+    # The same numbers through a table: the paper's run (the core's sin and NumPy's agree
+    # to the last bit on these arguments, or the torques would differ slightly).
+    assert np.allclose(from_array.q, ref.q, rtol=0, atol=1e-12)
+    csv = tmp_path / "push.csv"
+    np.savetxt(csv, sin.T, delimiter=",", header="hip,knee", comments="")
+    sc = paper.replace(disturbance=DisturbanceSpec(kind="table", amplitude=0.0, path="push.csv"))
+    text = sc.to_toml().replace(str(csv), "push.csv")
+    loaded = Scenario.from_toml(text, base_dir=tmp_path)
+    assert np.array_equal(exoctl.simulate(loaded).q, from_array.q)
+    calls = []
+
+    def push(t: float) -> tuple[float, float]:
+        calls.append(t)
+        return (1.0 if t < 0.1 else 0.0, 0.0)
+
+    spec = DisturbanceSpec.from_function(push, dt=paper.dt, duration=paper.duration)
+    assert len(calls) == n  # sampled once, before any run
+    res = exoctl.simulate(paper.replace(disturbance=spec))
+    assert len(calls) == n
+    assert np.array_equal(res.disturbance[0, :3], [1.0, 1.0, 1.0])
+
+
+def test_friction_is_refused_on_a_python_plant() -> None:
+    class Still:
+        def reset(self, x0: object) -> None:
+            self.x = np.array(x0, dtype=float)
+
+        def step(self, tau: object) -> np.ndarray:
+            return self.x
+
+    sc = _short(Scenario.paper().replace(joints=JointSpec(coulomb=(1.0, 1.0))))
+    with pytest.raises(ConfigError, match="joints"):
+        exoctl.simulate(sc, plant=Still())
+
+
+@pytest.mark.parametrize(
+    ("make", "field"),
+    [
+        (lambda: SensingSpec(counts=(1, 4)), "sensing.counts"),
+        (lambda: SensingSpec(noise=(-1.0, 0.0)), "sensing.noise"),
+        (lambda: SensingSpec(velocity="kalman"), "SensingSpec.velocity"),
+        (lambda: SensingSpec(velocity="low_pass", cutoff=0.0), "sensing.cutoff"),
+        (lambda: SensingSpec(lipschitz=-1.0), "sensing.lipschitz"),
+        (lambda: ActuationSpec(delay=5000), "actuation.delay"),
+        (lambda: ActuationSpec(bandwidth=0.0), "actuation.bandwidth"),
+        (lambda: JointSpec(viscous=(0.0, -1.0)), "joints.viscous"),
+        (lambda: JointSpec(velocity_scale=0.0), "joints.velocity_scale"),
+        (lambda: DisturbanceSpec(kind="table"), "table"),
+        (lambda: DisturbanceSpec(kind="paper", values=((1.0, 1.0),)), "table"),
+    ],
+)
+def test_bad_values_are_config_errors_naming_the_field(make: object, field: str) -> None:
+    with pytest.raises(ConfigError, match=field.replace(".", r"\.")):
+        make()  # type: ignore[operator]
+
+
+def test_bad_values_in_a_toml_section_name_the_section() -> None:
+    text = Scenario.realistic().to_toml().replace("delay = 1", "delay = -1")
+    with pytest.raises(ConfigError, match="actuation"):
+        Scenario.from_toml(text)
+    text = Scenario.realistic().to_toml().replace("[sensing]", "[sensing]\nbogus = 1")
+    with pytest.raises(ConfigError, match="bogus"):
+        Scenario.from_toml(text)
