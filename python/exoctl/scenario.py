@@ -62,8 +62,8 @@ __all__ = [
     "VELOCITY_ESTIMATORS",
     "ActuationSpec",
     "DisturbanceSpec",
-    "JointSpec",
     "ExoLinks",
+    "JointSpec",
     "LegScale",
     "LegSpec",
     "LimitsSpec",
@@ -614,9 +614,7 @@ class SensingSpec:
                 raise config_error(
                     f"SensingSpec.counts must be 2 integers or None, got {self.counts!r}"
                 )
-            object.__setattr__(
-                self, "counts", tuple(v.integer("SensingSpec.counts", n) for n in c)
-            )
+            object.__setattr__(self, "counts", tuple(v.integer("SensingSpec.counts", n) for n in c))
         object.__setattr__(self, "noise", v.real_vector("SensingSpec.noise", self.noise, 2))
         v.choice("SensingSpec.velocity", self.velocity, VELOCITY_ESTIMATORS)
         _reals(self, ("cutoff", "lipschitz", "lambda0", "lambda1"), "SensingSpec")

@@ -11,6 +11,7 @@
 //! What a run records is the [`Recorder`]'s business: a full [`Trace`], or anything that
 //! reduces the samples as they come.
 
+use alloc::boxed::Box;
 use alloc::sync::Arc;
 use alloc::vec::Vec;
 use core::borrow::Borrow;
@@ -658,8 +659,9 @@ pub enum JobController {
     Bare(AnyController),
     /// Behind the job's actuator limits.
     Limited(Limited<AnyController>),
-    /// Behind sensors, limits (none is a no-op), delay and motor dynamics.
-    Instrumented(Instrumented<Limited<AnyController>>),
+    /// Behind sensors, limits (none is a no-op), delay and motor dynamics; boxed, as it
+    /// is far larger than the others (allocated once per run, not per step).
+    Instrumented(Box<Instrumented<Limited<AnyController>>>),
 }
 
 impl Controller for JobController {
@@ -814,7 +816,7 @@ impl Job {
                 Some(Actuator::new(real.actuation, sc.dt)?)
             };
             let limited = Limited::new(c, self.safety.actuator, sc.dt)?;
-            JobController::Instrumented(Instrumented::new(limited, sensor, actuator))
+            JobController::Instrumented(Box::new(Instrumented::new(limited, sensor, actuator)))
         } else if self.safety.actuator.is_none() {
             JobController::Bare(c)
         } else {
