@@ -169,3 +169,24 @@ def test_bad_values_in_a_toml_section_name_the_section() -> None:
     text = Scenario.realistic().to_toml().replace("[sensing]", "[sensing]\nbogus = 1")
     with pytest.raises(ConfigError, match="bogus"):
         Scenario.from_toml(text)
+
+
+def test_cli_paper_preset_realistic(tmp_path: Path) -> None:
+    import contextlib
+    import io
+
+    from exoctl import cli
+
+    out = io.StringIO()
+    with contextlib.redirect_stdout(out), contextlib.redirect_stderr(io.StringIO()):
+        status = cli.main(["paper", "--preset", "realistic", "--out", str(tmp_path / "p")])
+    text = out.getvalue()
+    assert "preset=realistic" in text
+    # With the paper's gains AFOFTSMC leaves the joint range under the preset (the
+    # safe stop), which the command reports in its status; CSMC and FTSMC complete.
+    assert status == cli.EXIT_JOINT_LIMIT
+    assert "AFOFTSMC: partial run" in text or "afoftsmc: partial run" in text
+    saved = (tmp_path / "p" / "scenario.toml").read_text(encoding="utf-8")
+    assert saved.startswith("# `exoctl paper --plant continuous --preset realistic`")
+    body = "\n".join(line for line in saved.splitlines() if not line.startswith("#"))
+    assert Scenario.from_toml(body) == Scenario.realistic()
