@@ -97,6 +97,12 @@ pub enum Error {
         /// format version) or, for a position, the bound it must stay below.
         expected: u64,
     },
+    /// An environment was stepped after its episode ended (see `env::EnvBatch`): it
+    /// needs a reset first.
+    EpisodeEnded {
+        /// The step at which the episode ended.
+        step: usize,
+    },
     /// A joint left its allowed range: the run stopped safely (see `limits::JointRange`).
     JointLimit {
         /// Index of the first step whose state is outside the range.
@@ -170,6 +176,10 @@ impl fmt::Display for Error {
             } => write!(
                 f,
                 "saved controller state does not fit this controller: {what} is {found} (this controller: {expected})"
+            ),
+            Error::EpisodeEnded { step } => write!(
+                f,
+                "the episode ended at step {step}: reset the environment before stepping it again"
             ),
             Error::JointLimit { step, t, joint, q } => write!(
                 f,

@@ -13,6 +13,7 @@
 //! - [`plant`]: the discrete model and a continuous RK4 plant; the paper's disturbance.
 //! - [`limits`]: actuator torque and rate limits, joint-range safe stop.
 //! - [`sim`]: the closed-loop runner, and batches of runs on every core (`parallel`).
+//! - [`env`]: reinforcement-learning environments, the runner's loop one step per call.
 //! - `timing` (with `std`): per-step latency of a controller in a closed loop.
 //!
 //! The crate is `no_std` + `alloc` with default features off, so the controllers can run
@@ -42,6 +43,7 @@ extern crate alloc;
 
 pub mod control;
 pub mod discrete;
+pub mod env;
 mod error;
 pub mod fractional;
 pub mod leg;

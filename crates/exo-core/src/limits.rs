@@ -115,6 +115,12 @@ impl<C: Controller> Limited<C> {
     pub fn inner(&self) -> &C {
         &self.inner
     }
+
+    /// The wrapped controller, to change it between steps (an environment sets its
+    /// action there); its torque still passes the limits.
+    pub fn inner_mut(&mut self) -> &mut C {
+        &mut self.inner
+    }
 }
 
 impl<C: Controller> Controller for Limited<C> {

@@ -563,52 +563,121 @@ where
         });
     }
     recorder.start(steps)?;
-    let stop = |x: &State, step: usize| -> Result<(), Error> {
-        let t = step as f64 * dt;
-        if !x.is_finite() {
-            return Err(Error::Diverged { step, t });
-        }
-        match joint_range.and_then(|r| r.violation(&x.q)) {
-            Some(joint) => Err(Error::JointLimit {
-                step,
-                t,
-                joint,
-                q: x.q[joint],
-            }),
-            None => Ok(()),
-        }
-    };
-    stop(&x0, 0)?;
+    check_state(&x0, 0, dt, joint_range)?;
     plant.reset(&x0)?;
+    let inputs = StepInputs {
+        reference,
+        disturbance,
+        dt,
+        joint_range,
+    };
     let mut x = x0;
     let mut next_check = 0;
     for k in 0..steps {
-        let t = k as f64 * dt;
         if k == next_check {
             next_check = match watch.as_mut().map(|w| w.check(k)) {
                 None => usize::MAX,
                 Some(ControlFlow::Continue(next)) => next.max(k + 1),
-                Some(ControlFlow::Break(())) => return Err(Error::Interrupted { step: k, t }),
+                Some(ControlFlow::Break(())) => {
+                    return Err(Error::Interrupted {
+                        step: k,
+                        t: k as f64 * dt,
+                    });
+                }
             };
         }
-        let ControlOutput { tau, s } = controller.step(&x, &reference[k], &reference[k + 1]);
-        if !(tau.iter().all(|v| v.is_finite()) && s.iter().all(|v| v.is_finite())) {
-            return Err(Error::Diverged { step: k, t });
-        }
-        let d = disturbance.at(k, dt);
-        recorder.record(&Sample {
-            k,
-            t,
-            x,
-            reference: reference[k],
-            tau,
-            s,
-            disturbance: d,
-        });
-        x = plant.step(&(tau + d), k)?;
-        stop(&x, k + 1)?;
+        advance(controller, plant, recorder, &inputs, k, &mut x)?;
     }
     Ok(())
+}
+
+/// What every step of one closed loop shares: the inputs of [`advance`] besides the
+/// controller, the plant, the recorder and the state.
+#[derive(Clone, Copy)]
+pub(crate) struct StepInputs<'a> {
+    /// Reference samples `x_d(0..=N)`.
+    pub reference: &'a [State],
+    /// Disturbance `ξ(k)` added to the control torque at the joints.
+    pub disturbance: &'a Disturbance,
+    /// Sampling period T, s.
+    pub dt: f64,
+    /// A range whose violation stops the loop with [`Error::JointLimit`].
+    pub joint_range: Option<&'a JointRange>,
+}
+
+/// The runner's stop rules for the state `x` of step `step`: [`Error::Diverged`] when it
+/// is not finite, [`Error::JointLimit`] when a joint is outside `joint_range`.
+///
+/// # Errors
+/// As above.
+#[inline]
+pub(crate) fn check_state(
+    x: &State,
+    step: usize,
+    dt: f64,
+    joint_range: Option<&JointRange>,
+) -> Result<(), Error> {
+    let t = step as f64 * dt;
+    if !x.is_finite() {
+        return Err(Error::Diverged { step, t });
+    }
+    match joint_range.and_then(|r| r.violation(&x.q)) {
+        Some(joint) => Err(Error::JointLimit {
+            step,
+            t,
+            joint,
+            q: x.q[joint],
+        }),
+        None => Ok(()),
+    }
+}
+
+/// Control step `k` of a closed loop, the one body of every loop ([`run`] and the
+/// environments of [`crate::env`]): measures `x(k)`, computes `u(k)` from `x_d(k)` and
+/// `x_d(k+1)`, records the step, advances the plant under `u(k) + ξ(k)` and checks
+/// `x(k+1)` with [`check_state`].
+///
+/// `x` becomes `x(k+1)` as soon as the plant returns it, also when that state then
+/// stops the loop, so a caller sees where it stopped. Allocation-free.
+///
+/// # Errors
+/// [`Error::Diverged`] for a non-finite torque or sliding variable (nothing is recorded
+/// and `x` is unchanged), the plant's errors, and those of [`check_state`].
+///
+/// # Panics
+/// If `k + 1 >= inputs.reference.len()`.
+#[inline]
+pub(crate) fn advance<C, P, R>(
+    controller: &mut C,
+    plant: &mut P,
+    recorder: &mut R,
+    inputs: &StepInputs<'_>,
+    k: usize,
+    x: &mut State,
+) -> Result<(), Error>
+where
+    C: Controller + ?Sized,
+    P: Plant + ?Sized,
+    R: Recorder + ?Sized,
+{
+    let (reference, dt) = (inputs.reference, inputs.dt);
+    let t = k as f64 * dt;
+    let ControlOutput { tau, s } = controller.step(x, &reference[k], &reference[k + 1]);
+    if !(tau.iter().all(|v| v.is_finite()) && s.iter().all(|v| v.is_finite())) {
+        return Err(Error::Diverged { step: k, t });
+    }
+    let d = inputs.disturbance.at(k, dt);
+    recorder.record(&Sample {
+        k,
+        t,
+        x: *x,
+        reference: reference[k],
+        tau,
+        s,
+        disturbance: d,
+    });
+    *x = plant.step(&(tau + d), k)?;
+    check_state(x, k + 1, dt, inputs.joint_range)
 }
 
 // --------------------------------------------------------------------------- jobs
