@@ -4,7 +4,7 @@ Hand-written stub; checked with ``python -m mypy.stubtest exoctl._core``.
 """
 
 from collections.abc import Mapping, Sequence
-from typing import Any, Protocol, final
+from typing import Any, Literal, Protocol, final
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -13,6 +13,7 @@ __all__ = [
     "CONTROLLERS",
     "DEFAULT_SUBSTEPS",
     "DISTURBANCES",
+    "ENV_STOPS",
     "MAX_BATCH_STEPS",
     "MAX_MEMORY",
     "MAX_STEPS",
@@ -21,6 +22,7 @@ __all__ = [
     "ConfigError",
     "Controller",
     "DivergenceError",
+    "EnvBatch",
     "ExoError",
     "Job",
     "JointLimitError",
@@ -62,6 +64,8 @@ CONTROLLERS: list[str]
 PLANTS: list[str]
 #: Disturbance kinds.
 DISTURBANCES: list[str]
+#: ``EnvBatch`` stop codes' names, indexed by code: "", "joint_limit", "diverged".
+ENV_STOPS: list[str]
 
 _Array = NDArray[np.float64]
 _ParamValue = float | list[float] | int | str
@@ -379,3 +383,50 @@ def step_latencies(job: Job, repeats: int = 1) -> _Array:
 
 def batch_threads() -> int:
     """Threads ``simulate_batch`` runs on (one per core unless ``RAYON_NUM_THREADS``)."""
+
+@final
+class EnvBatch:
+    """Reinforcement-learning environments over `jobs` (built-in plants), stepped one
+    control step per call by the core's closed loop (``exoctl.envs`` wraps it)."""
+
+    def __new__(
+        cls,
+        jobs: Sequence[Job],
+        num_envs: int,
+        *,
+        action: Literal["torque", "residual"],
+        observe_sliding: bool = False,
+        position_weight: Sequence[float],
+        velocity_weight: Sequence[float],
+        rate_weight: Sequence[float],
+        stop_penalty: float,
+    ) -> EnvBatch: ...
+    @property
+    def num_envs(self) -> int: ...
+    @property
+    def num_jobs(self) -> int: ...
+    @property
+    def obs_dim(self) -> int: ...
+    @property
+    def steps(self) -> list[int]: ...
+    def position(self, env: int) -> tuple[int, int]:
+        """``(job, step)`` of environment `env`."""
+    def reset(self, env: int, job: int) -> _Array:
+        """Start environment `env` at step 0 of `job`; return its observation."""
+    def step(
+        self, env: int, action: ArrayLike
+    ) -> tuple[_Array, float, bool, bool, int, ExoError | None]:
+        """One step of `env`: ``(observation, reward, terminated, truncated, stop code,
+        stop error)``."""
+    def step_all(
+        self,
+        actions: _Array,
+        reset_to: NDArray[np.int64],
+        obs: _Array,
+        reward: _Array,
+        terminated: NDArray[np.bool_],
+        truncated: NDArray[np.bool_],
+        stop: NDArray[np.uint8],
+    ) -> None:
+        """Every environment one step; an entry ``reset_to[i] >= 0`` resets environment
+        `i` to that job instead (next-step autoreset). Writes each output's rows."""

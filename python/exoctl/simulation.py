@@ -21,7 +21,7 @@ from typing import Literal, overload
 import numpy as np
 from numpy.typing import NDArray
 
-from exoctl import _core, plants
+from exoctl import _core, _validate, plants
 from exoctl.result import SERIES, Result
 from exoctl.scenario import ReferenceSpec, Scenario
 
@@ -51,14 +51,15 @@ def _file_version(path: str | None) -> tuple[int, int] | None:
 
 @functools.lru_cache(maxsize=32)
 def _reference(
-    spec: ReferenceSpec, dt: float, steps: int, version: tuple[int, int] | None
+    spec: ReferenceSpec, dt: float, steps: int, version: tuple[int, int] | None, start: float
 ) -> _core.Reference:
     series = spec.series()
-    t = np.arange(steps + 1, dtype=np.float64) * dt
+    # `start + t` is `t` exactly for start = 0: runs from the start are unchanged.
+    t = start + np.arange(steps + 1, dtype=np.float64) * dt
     return _core.Reference(series.position(t), series.velocity(t), dt)
 
 
-def reference_for(scenario: Scenario) -> _core.Reference:
+def reference_for(scenario: Scenario, *, start: float = 0.0) -> _core.Reference:
     """The scenario's reference sampled at ``t_k = k * dt``, ``k = 0..N``, shared.
 
     Scenarios with the same :class:`~exoctl.ReferenceSpec`, ``dt`` and ``duration`` get the
@@ -68,6 +69,10 @@ def reference_for(scenario: Scenario) -> _core.Reference:
     Parameters
     ----------
     scenario : Scenario
+    start : float
+        Where in the reference the run starts, s: the samples are those of
+        ``start + t_k`` (another phase of the stride; :mod:`exoctl.envs` draws
+        episodes so). Default 0.
 
     Returns
     -------
@@ -81,7 +86,8 @@ def reference_for(scenario: Scenario) -> _core.Reference:
         If the reference file cannot be read.
     """
     spec = scenario.reference
-    return _reference(spec, scenario.dt, scenario.n_steps, _file_version(spec.path))
+    start = _validate.real("start", start)
+    return _reference(spec, scenario.dt, scenario.n_steps, _file_version(spec.path), start)
 
 
 def reference_trajectory(scenario: Scenario) -> tuple[Array, Array]:
@@ -100,13 +106,15 @@ def reference_trajectory(scenario: Scenario) -> tuple[Array, Array]:
     return ref.q, ref.qd
 
 
-def job_for(scenario: Scenario) -> _core.Job:
+def job_for(scenario: Scenario, *, start: float = 0.0) -> _core.Job:
     """The core's validated job for `scenario` (its plant: the built-in one, or none for
     a Python plant, which is given to each run).
 
     Parameters
     ----------
     scenario : Scenario
+    start : float
+        Where in the reference the run starts, s (see :func:`reference_for`).
 
     Returns
     -------
@@ -123,7 +131,7 @@ def job_for(scenario: Scenario) -> _core.Job:
     entry = plants.get(scenario.plant)
     disturbance = scenario.disturbance
     return _core.Job(
-        reference=reference_for(scenario),
+        reference=reference_for(scenario, start=start),
         leg=scenario.leg.build(),
         true_leg=None if scenario.true_leg is None else scenario.true_leg.build(),
         controller=scenario.controller,

@@ -126,6 +126,8 @@ pub mod stop {
     /// The state, torque or sliding variable stopped being finite
     /// ([`crate::Error::Diverged`]).
     pub const DIVERGED: u8 = 2;
+    /// The codes' names, indexed by code.
+    pub const NAMES: [&str; 3] = ["", "joint_limit", "diverged"];
 }
 
 /// One environment step's outcome.

@@ -5,6 +5,7 @@
 
 mod controller;
 mod convert;
+mod env;
 mod errors;
 mod gil;
 mod job;
@@ -22,6 +23,8 @@ mod _core {
 
     #[pymodule_export]
     use crate::controller::PyController;
+    #[pymodule_export]
+    use crate::env::PyEnvBatch;
     #[pymodule_export]
     use crate::errors::{DivergenceError, ExoError, JointLimitError, PlantError};
     #[pymodule_export]
@@ -55,6 +58,7 @@ mod _core {
         m.add("CONTROLLERS", ControllerConfig::NAMES.to_vec())?;
         m.add("PLANTS", PlantKind::NAMES.to_vec())?;
         m.add("DISTURBANCES", Disturbance::NAMES.to_vec())?;
+        m.add("ENV_STOPS", exo_core::env::stop::NAMES.to_vec())?;
         Ok(())
     }
 }
