@@ -218,3 +218,81 @@ fn runner_does_not_allocate_into_preallocated_trace() {
     assert_eq!(allocations() - before, 0);
     assert_eq!(trace.len(), 3000);
 }
+
+#[test]
+fn environment_steps_and_resets_do_not_allocate() {
+    use exo_core::env::{ActionMode, BatchOut, EnvBatch, EnvConfig, Reward};
+    use std::sync::Arc;
+    // Two jobs of the same controller (a reset between them keeps it) on a reference of
+    // 100 steps, so that the steps below cross many autoresets.
+    let leg = LegParams::paper_subject();
+    let reference: Arc<[State]> = common::gait_reference(100, PAPER_DT).into();
+    let job = |disturbance| {
+        let sc = Scenario {
+            nominal: leg,
+            true_leg: leg,
+            controller: ControllerConfig::Afoftsmc(AfoftsmcParams::default()),
+            plant: Some(PlantKind::default()),
+            disturbance,
+            x0: reference[0],
+            dt: PAPER_DT,
+        };
+        let safety = Safety {
+            actuator: ActuatorLimits::EXOSKELETON,
+            joint_range: Some(JointRange::EXOSKELETON),
+        };
+        Job::new(sc, safety, Arc::clone(&reference)).unwrap()
+    };
+    let config = EnvConfig {
+        action: ActionMode::Residual,
+        observe_sliding: true,
+        reward: Reward {
+            position: [1e4; 2],
+            velocity: [1.0; 2],
+            rate: [1e-3; 2],
+            stop_penalty: 1e4,
+        },
+    };
+    let n = 8;
+    let mut batch = EnvBatch::new(
+        vec![job(Disturbance::PAPER), job(Disturbance::None)],
+        n,
+        config,
+    )
+    .unwrap();
+    let (mut obs, mut reward) = (vec![0.0; n * 14], vec![0.0; n]);
+    let (mut terminated, mut truncated, mut stop) = (vec![false; n], vec![false; n], vec![0u8; n]);
+    let mut reset_to = vec![-1i64; n];
+    let actions = vec![0.5; 2 * n];
+    let before = allocations();
+    for k in 0..STEPS / n {
+        batch
+            .step_all(
+                &actions,
+                &reset_to,
+                BatchOut {
+                    obs: &mut obs,
+                    reward: &mut reward,
+                    terminated: &mut terminated,
+                    truncated: &mut truncated,
+                    stop: &mut stop,
+                },
+            )
+            .unwrap();
+        for (i, r) in reset_to.iter_mut().enumerate() {
+            *r = if terminated[i] || truncated[i] {
+                ((k + i) % 2) as i64
+            } else {
+                -1
+            };
+        }
+    }
+    batch.reset(0, 1).unwrap();
+    for k in 0..STEPS / n {
+        let r = batch.step(0, [0.0, 0.0]).unwrap();
+        if r.terminated || r.truncated {
+            batch.reset(0, k % 2).unwrap();
+        }
+    }
+    assert_eq!(allocations() - before, 0);
+}
