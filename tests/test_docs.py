@@ -66,3 +66,17 @@ def test_plants_doc_examples_run(tmp_path, monkeypatch) -> None:
     finally:
         plants._REGISTRY.pop("damped-leg", None)
         sys.modules.pop("doc_plants_example", None)
+
+
+def test_rl_doc_examples_run(capsys) -> None:
+    # docs/rl.md runs as written, its blocks in one namespace (the later ones use the
+    # imports of the first).
+    import pytest
+
+    pytest.importorskip("gymnasium")
+    code = "\n\n".join(_python_blocks((REPO / "docs" / "rl.md").read_text(encoding="utf-8")))
+    assert "residual_to" in code and "make_vec" in code
+    namespace: dict[str, object] = {}
+    exec(compile(code, "docs/rl.md", "exec"), namespace)
+    assert namespace["obs"].shape == (64, 12)
+    assert "return" in capsys.readouterr().out
