@@ -234,3 +234,21 @@ def test_bad_configurations_are_refused() -> None:
     # A residual to another controller switches scenarios that set no parameters.
     env = envs.GaitTrackingEnv(PAPER.replace(controller="csmc"), residual_to="FTSMC")
     assert env.episodes[0].scenario.controller == "ftsmc"
+
+
+def test_bench_script_runs() -> None:
+    # The numbers of BENCHMARKS.md come from this script; here only that it runs and
+    # prints every row (speed is never asserted in tests).
+    import subprocess
+    import sys
+
+    from conftest import REPO
+
+    out = subprocess.run(
+        [sys.executable, str(REPO / "scripts" / "bench_env.py"), "--quick"],
+        capture_output=True,
+        text=True,
+        check=True,
+    ).stdout
+    rows = [line for line in out.splitlines() if line.startswith("| ") and "steps/s" not in line]
+    assert len(rows) == 6 and "load average" in out

@@ -13,7 +13,7 @@
 //! - [`plant`]: the discrete model and a continuous RK4 plant; the paper's disturbance.
 //! - [`limits`]: actuator torque and rate limits, joint-range safe stop.
 //! - [`sim`]: the closed-loop runner, and batches of runs on every core (`parallel`).
-//! - [`env`]: reinforcement-learning environments, the runner's loop one step per call.
+//! - [`env`](mod@env): reinforcement-learning environments, the runner's loop one step per call.
 //! - `timing` (with `std`): per-step latency of a controller in a closed loop.
 //!
 //! The crate is `no_std` + `alloc` with default features off, so the controllers can run
