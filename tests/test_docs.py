@@ -100,3 +100,17 @@ def test_realism_table_is_what_the_script_prints() -> None:
     assert len(blocks) == 2 and blocks[1].count("\n") >= 30, blocks
     for block in blocks:
         assert block in doc, "docs/realism.md is stale: rerun scripts/realism_table.py"
+
+
+def test_rl_doc_examples_run(capsys) -> None:
+    # docs/rl.md runs as written, its blocks in one namespace (the later ones use the
+    # imports of the first).
+    import pytest
+
+    pytest.importorskip("gymnasium")
+    code = "\n\n".join(_python_blocks((REPO / "docs" / "rl.md").read_text(encoding="utf-8")))
+    assert "residual_to" in code and "make_vec" in code
+    namespace: dict[str, object] = {}
+    exec(compile(code, "docs/rl.md", "exec"), namespace)
+    assert namespace["obs"].shape == (64, 12)
+    assert "return" in capsys.readouterr().out

@@ -16,6 +16,7 @@
 //!   dynamics (off in the paper reproduction); joint friction is in [`plant`].
 //! - [`sim`]: the closed-loop runner, and batches of runs on every core (`parallel`).
 //! - [`summary`]: a run reduced to its metrics as it runs (no trace), alone or in batches.
+//! - [`env`](mod@env): reinforcement-learning environments, the runner's loop one step per call.
 //! - `timing` (with `std`): per-step latency of a controller in a closed loop.
 //!
 //! The crate is `no_std` + `alloc` with default features off, so the controllers can run
@@ -46,6 +47,7 @@ extern crate alloc;
 pub mod actuation;
 pub mod control;
 pub mod discrete;
+pub mod env;
 mod error;
 pub mod fractional;
 pub mod leg;

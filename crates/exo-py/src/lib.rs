@@ -5,6 +5,7 @@
 
 mod controller;
 mod convert;
+mod env;
 mod errors;
 mod gil;
 mod job;
@@ -23,6 +24,8 @@ mod _core {
 
     #[pymodule_export]
     use crate::controller::PyController;
+    #[pymodule_export]
+    use crate::env::PyEnvBatch;
     #[pymodule_export]
     use crate::errors::{DivergenceError, ExoError, JointLimitError, PlantError};
     #[pymodule_export]
@@ -65,6 +68,7 @@ mod _core {
         m.add("MAX_DELAY", exo_core::actuation::MAX_DELAY)?;
         m.add("LEVANT_LAMBDA0", exo_core::sensing::LEVANT_LAMBDA0)?;
         m.add("LEVANT_LAMBDA1", exo_core::sensing::LEVANT_LAMBDA1)?;
+        m.add("ENV_STOPS", exo_core::env::stop::NAMES.to_vec())?;
         Ok(())
     }
 }
