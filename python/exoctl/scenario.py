@@ -45,6 +45,7 @@ from exoctl._io import atomic_write, check_toml_nesting, read_toml_text
 from exoctl._validate import config_error
 from exoctl.reference import (
     DEFAULT_HARMONICS,
+    SIDES,
     FitReport,
     FourierSeries,
     GaitSamples,
@@ -62,6 +63,7 @@ __all__ = [
     "LegScale",
     "LegSpec",
     "LimitsSpec",
+    "ModelSpec",
     "Params",
     "ReferenceSpec",
     "Scenario",
@@ -406,6 +408,66 @@ class ReferenceSpec:
         return self.fit()[0]
 
 
+# --------------------------------------------------------------------------- plant model
+
+
+@dataclass(frozen=True)
+class ModelSpec:
+    """The model file a model plant (``"opensim-human"``) simulates, and which leg.
+
+    The plant is this model, with the scenario's plant leg's ``scale`` and ``exo``
+    applied to the model's own segments (see :attr:`Scenario.true_leg`).
+
+    Attributes
+    ----------
+    path : str or None
+        An OpenSim ``.osim`` file; ``None`` for the bundled subject01
+        (gait10dof18musc). :meth:`Scenario.load` resolves a relative path against the
+        scenario file's directory.
+    side : {"r", "l"}
+        The leg to drive; picks the default coordinate names.
+    hip, knee : str or None
+        The hip and knee coordinate names; ``None``: ``hip_flexion_<side>`` and
+        ``knee_angle_<side>`` (the gait2392 / gait10dof18musc / Rajagopal names).
+    muscles : bool
+        Keep the model's muscles (passive: zero excitation); ``false`` removes them.
+    """
+
+    path: str | None = field(default=None, metadata={"path": True})
+    side: str = "r"
+    hip: str | None = None
+    knee: str | None = None
+    muscles: bool = True
+
+    def __post_init__(self) -> None:
+        if self.path is not None:
+            if isinstance(self.path, os.PathLike):
+                object.__setattr__(self, "path", os.fspath(self.path))
+            elif not isinstance(self.path, str) or not self.path:
+                raise config_error(
+                    f"ModelSpec.path must be a non-empty string or None, got {self.path!r}"
+                )
+        v.choice("ModelSpec.side", self.side, SIDES)
+        for name in ("hip", "knee"):
+            value = getattr(self, name)
+            if value is not None and (not isinstance(value, str) or not value):
+                raise config_error(
+                    f"ModelSpec.{name} must be a coordinate name or None, got {v.shown(value)}"
+                )
+        if not isinstance(self.muscles, bool):
+            raise config_error(
+                f"ModelSpec.muscles must be true or false, got {v.shown(self.muscles)}"
+            )
+
+    @property
+    def coordinates(self) -> tuple[str, str]:
+        """The hip and knee coordinate names the plant drives."""
+        return (
+            self.hip if self.hip is not None else f"hip_flexion_{self.side}",
+            self.knee if self.knee is not None else f"knee_angle_{self.side}",
+        )
+
+
 # --------------------------------------------------------------------------- disturbance
 
 
@@ -523,15 +585,21 @@ class Scenario:
     leg : LegSpec
         The controller's nominal model.
     true_leg : LegSpec or None
-        The simulated plant; ``None`` means the nominal leg (no model mismatch).
+        The simulated plant; ``None`` means the nominal leg (no model mismatch). With a
+        model plant (``"opensim-human"``) the plant's segments are the model's own, so
+        "true" is the model with ``true_leg.scale`` and ``true_leg.exo`` applied to it;
+        `true_leg` must then have `leg`'s segments (``params`` / ``body_mass`` /
+        ``height``) and may differ from it only in ``scale`` and ``exo``.
     plant : str
         A name of the plant registry (:mod:`exoctl.plants`): ``"continuous"``: RK4
         integration of the Lagrangian dynamics with zero-order-hold torque;
         ``"discrete"``: the paper's discrete Lagrangian model, eq. (7); ``"opensim-leg"``:
-        the plant leg as an OpenSim model; ``"opensim-human"``: OpenSim's subject01
-        musculoskeletal model, whose plant is the model itself (`true_leg` must be
-        ``None``). The OpenSim plants need ``pip install "exoctl[opensim]"``; see
-        :mod:`exoctl.plants.opensim`.
+        the plant leg as an OpenSim model; ``"opensim-human"``: an OpenSim
+        musculoskeletal model (`model`; default subject01). The OpenSim plants need
+        ``pip install "exoctl[opensim]"``; see :mod:`exoctl.plants.opensim`.
+    model : ModelSpec or None
+        The model file and leg of a model plant (``"opensim-human"``); ``None``: the
+        bundled subject01, right leg. Only model plants take one.
     substeps : int
         RK4 substeps per control step (continuous plant only), 1 ..=
         ``exoctl._core.MAX_SUBSTEPS``.
@@ -562,6 +630,7 @@ class Scenario:
     leg: LegSpec = field(default_factory=LegSpec)
     true_leg: LegSpec | None = None
     plant: str = "continuous"
+    model: ModelSpec | None = None
     substeps: int = DEFAULT_SUBSTEPS
     reference: ReferenceSpec = field(default_factory=ReferenceSpec)
     disturbance: DisturbanceSpec = field(default_factory=DisturbanceSpec)
@@ -602,11 +671,23 @@ class Scenario:
             raise config_error(
                 f"Scenario.true_leg must be a LegSpec or None, got {type(self.true_leg).__name__}"
             )
-        if self.true_leg is not None and not entry.true_leg:
+        if self.model is not None and not isinstance(self.model, ModelSpec):
             raise config_error(
-                f"Scenario.true_leg must be None with plant {self.plant!r} (the plant is "
-                "a model of its own)"
+                f"Scenario.model must be a ModelSpec or None, got {type(self.model).__name__}"
             )
+        if self.model is not None and not entry.model:
+            raise config_error(
+                f"Scenario.model must be None with plant {self.plant!r} (only a model plant, "
+                f"such as 'opensim-human', simulates a model file)"
+            )
+        if entry.model and self.true_leg is not None:
+            base = ("params", "body_mass", "height")
+            if any(getattr(self.true_leg, k) != getattr(self.leg, k) for k in base):
+                raise config_error(
+                    f"Scenario.true_leg: with plant {self.plant!r} the plant's segments are "
+                    "the model's own, so true_leg must have leg's params/body_mass/height and "
+                    "may differ from leg only in scale and exo"
+                )
         e0 = v.real_vector("Scenario.initial_error", self.initial_error, 4)
         object.__setattr__(self, "initial_error", e0)
         dt = v.real("Scenario.dt", self.dt)
@@ -667,29 +748,27 @@ class Scenario:
     def paper(cls, plant: str = "continuous") -> Scenario:
         """Return the paper's Section 4 setup, every value named (see the module docstring).
 
+        ``Scenario.paper(plant=p)`` is ``Scenario.paper().replace(plant=p)``: the
+        controller's nominal leg is Winter's table for the paper's subject on every
+        plant. On ``"opensim-human"`` that is the paper's own setting, a controller
+        model that is not the musculoskeletal plant; to give the controller the model's
+        extracted segments instead, ``sc.replace(leg=LegSpec(params=model_leg(sc)))``
+        (:func:`exoctl.plants.opensim.model_leg`).
+
         Parameters
         ----------
         plant : str
-            One of :data:`PLANTS`. With ``"opensim-human"`` the controller's nominal leg is
-            the one extracted from the OpenSim model
-            (:func:`exoctl.plants.opensim.subject01_leg`, needs ``opensim``); with any other
-            plant it is Winter's leg.
+            One of :data:`PLANTS`.
 
         Returns
         -------
         Scenario
             The AFOFTSMC run; use ``.replace(controller="csmc")`` etc. for the others.
         """
-        nominal = plants.get(plant).nominal_leg()
-        leg = (
-            LegSpec(body_mass=PAPER_BODY_MASS, height=PAPER_HEIGHT)
-            if nominal is None
-            else LegSpec(params=nominal)
-        )
         return cls(
             controller="afoftsmc",
             params=Params(),
-            leg=leg,
+            leg=LegSpec(body_mass=PAPER_BODY_MASS, height=PAPER_HEIGHT),
             true_leg=None,
             plant=plant,
             substeps=DEFAULT_SUBSTEPS,
@@ -751,6 +830,12 @@ class Scenario:
         """The simulated plant's leg: `true_leg`, or `leg` when that is ``None``."""
         return self.leg if self.true_leg is None else self.true_leg
 
+    @property
+    def model_spec(self) -> ModelSpec:
+        """The model plant's model: `model`, or the default :class:`ModelSpec` (subject01,
+        right leg) when that is ``None``."""
+        return ModelSpec() if self.model is None else self.model
+
     # ----------------------------------------------------------------- TOML
 
     def to_dict(self) -> dict[str, Any]:
@@ -781,7 +866,8 @@ class Scenario:
         source : str
             Name of the document (file name) for error messages.
         base_dir : Path, optional
-            Directory against which a relative ``reference.path`` is resolved.
+            Directory against which relative paths (``reference.path``, ``model.path``) are
+            resolved.
 
         Returns
         -------
@@ -824,7 +910,8 @@ class Scenario:
         source : str
             Its name (file path) for error messages.
         base_dir : Path, optional
-            Directory against which a relative ``reference.path`` is resolved.
+            Directory against which relative paths (``reference.path``, ``model.path``) are
+            resolved.
 
         Returns
         -------
@@ -855,7 +942,8 @@ class Scenario:
 
     @classmethod
     def load(cls, path: str | Path) -> Scenario:
-        """Read a scenario file; a relative ``reference.path`` is taken from its directory.
+        """Read a scenario file; relative paths (``reference.path``, ``model.path``) are taken
+        from its directory.
 
         Parameters
         ----------

@@ -59,19 +59,16 @@ class PlantEntry:
     factory : str or None
         ``"module:function"`` returning a plant object for a scenario; ``None`` for the
         core's own plants. Imported only when a run needs it.
-    true_leg : bool
-        Whether the plant simulates the scenario's ``true_leg`` (``False`` when the
-        plant is a model of its own, such as OpenSim's subject).
-    paper_leg : str or None
-        ``"module:function"`` giving the controller's nominal leg in
-        :meth:`exoctl.Scenario.paper` for this plant (``None``: Winter's leg).
+    model : bool
+        Whether the plant simulates a model file of its own (OpenSim's subject): it
+        takes :attr:`exoctl.Scenario.model`, and the segments of the scenario's plant
+        leg are the model's (only its ``scale`` and ``exo`` act on the plant).
     """
 
     name: str
     description: str
     factory: str | None = None
-    true_leg: bool = True
-    paper_leg: str | None = None
+    model: bool = False
 
     @property
     def in_core(self) -> bool:
@@ -83,10 +80,6 @@ class PlantEntry:
         if self.factory is None:
             return None
         return _load(self.factory)(scenario)
-
-    def nominal_leg(self) -> _core.LegParams | None:
-        """The paper scenario's nominal leg for this plant, or ``None`` for Winter's."""
-        return None if self.paper_leg is None else _load(self.paper_leg)()
 
 
 def _load(target: str) -> Callable[..., Any]:
@@ -152,9 +145,9 @@ register(
 register(
     PlantEntry(
         "opensim-human",
-        "OpenSim's subject01 with passive muscles (co-simulation; needs exoctl[opensim])",
+        "an OpenSim model (default subject01), passive muscles (co-simulation; needs "
+        "exoctl[opensim])",
         factory="exoctl.plants.opensim:plant_for",
-        true_leg=False,
-        paper_leg="exoctl.plants.opensim:subject01_leg",
+        model=True,
     )
 )

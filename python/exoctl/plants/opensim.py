@@ -55,7 +55,7 @@ from exoctl import _core
 from exoctl._core import LegParams
 
 if TYPE_CHECKING:
-    from exoctl.scenario import Scenario
+    from exoctl.scenario import ExoLinks, LegScale, Scenario
 
 __all__ = [
     "HUMAN_ACCURACY",
@@ -66,11 +66,15 @@ __all__ = [
     "OpenSimNotInstalledError",
     "OpenSimPlant",
     "TimingCheck",
+    "add_exo_links",
     "build_human_model",
     "build_leg_model",
     "extract_leg",
     "human_model_path",
+    "model_leg",
     "plant_for",
+    "scale_model",
+    "storage_labels",
     "subject01_leg",
 ]
 
@@ -84,7 +88,8 @@ LEG_ACCURACY = 1e-10
 #: Integrator accuracy for ``opensim-human`` (muscle states make it ~50x costlier per step;
 #: the choice and its convergence are measured in ``docs/opensim.md``).
 HUMAN_ACCURACY = 1e-8
-#: The two driven coordinates, in exoctl's joint order.
+#: The two driven coordinates of ``opensim-leg`` and the default ones of ``opensim-human``
+#: (:class:`exoctl.ModelSpec` names others), in exoctl's joint order.
 COORDINATES = ("hip_flexion_r", "knee_angle_r")
 #: Probe torque of the start-up timing check, N·m at each joint.
 PROBE_TORQUE = 10.0
@@ -92,8 +97,8 @@ PROBE_TORQUE = 10.0
 TIMING_TOLERANCE = 0.02
 
 _BUNDLED_MODEL = "subject01.osim"
-#: Bodies lumped into the controller's shank + foot segment, proximal first.
-_SHANK_BODIES = ("tibia_r", "talus_r", "calcn_r", "toes_r")
+#: The ``opensim-leg`` model's hip and knee joints.
+_LEG_JOINTS = ("hip_r", "knee_r")
 
 Array = NDArray[np.float64]
 X4 = tuple[float, float, float, float]
@@ -184,8 +189,8 @@ def build_leg_model(leg: LegParams) -> Any:
     model.addJoint(
         osim.WeldJoint("ground_pelvis", model.getGround(), zero, zero, pelvis, zero, zero)
     )
-    hip = osim.PinJoint("hip_r", pelvis, zero, zero, thigh, zero, zero)
-    knee = osim.PinJoint("knee_r", thigh, vec(0.0, -leg.l1, 0.0), zero, shank, zero, zero)
+    hip = osim.PinJoint(_LEG_JOINTS[0], pelvis, zero, zero, thigh, zero, zero)
+    knee = osim.PinJoint(_LEG_JOINTS[1], thigh, vec(0.0, -leg.l1, 0.0), zero, shank, zero, zero)
     for joint, coordinate in zip((hip, knee), COORDINATES, strict=True):
         joint.updCoordinate().setName(coordinate)
         model.addJoint(joint)
@@ -193,59 +198,204 @@ def build_leg_model(leg: LegParams) -> Any:
     return model
 
 
-def build_human_model(path: str | Path | None = None, *, muscles: bool = True) -> Any:
-    """Build the ``opensim-human`` model from a gait10dof18musc-type ``.osim`` file.
+def build_human_model(
+    path: str | Path | None = None,
+    *,
+    coordinates: tuple[str, str] = COORDINATES,
+    muscles: bool = True,
+    scale: LegScale | None = None,
+    exo: ExoLinks | None = None,
+) -> Any:
+    """Build the ``opensim-human`` model from an ``.osim`` file: a swing leg of the model.
 
     Parameters
     ----------
     path : str or Path, optional
         The model file; default :func:`human_model_path` (subject01).
+    coordinates : (str, str)
+        The hip and knee coordinates to drive (the leg's side), e.g.
+        ``("hip_flexion_l", "knee_angle_l")``.
     muscles : bool
         Keep the muscles (the ``opensim-human`` plant). ``False`` removes them, leaving the
         skeleton alone: used to separate the muscles' share of the model mismatch.
+    scale : exoctl.LegScale, optional
+        Factors on the leg's segments (:func:`scale_model`): the plant a heavier, taller
+        or otherwise built subject than the file.
+    exo : exoctl.ExoLinks, optional
+        Exoskeleton links welded to the thigh and the shank (:func:`add_exo_links`),
+        added after the scale.
 
     Returns
     -------
     opensim.Model
-        The model with every coordinate except ``hip_flexion_r`` and ``knee_angle_r``
-        locked at its default value (so the pelvis is fixed), its muscles kept (or
-        removed), and the two exoskeleton actuators added.
+        The model with every coordinate except the two locked at its default value (so
+        the pelvis is fixed), its muscles kept (or removed), the leg scaled, the links
+        welded on and the two exoskeleton actuators ``<coordinate>_exo`` added.
 
     Raises
     ------
     OpenSimNotInstalledError
         If ``opensim`` cannot be imported.
     ConfigError
-        If the file lacks one of the two coordinates.
+        If the file is missing, or its hip and knee are not a chain of two bodies
+        (:func:`extract_leg`), or `scale` cannot be applied.
     """
     osim = _opensim()
-    path = human_model_path() if path is None else Path(path)
-    model = osim.Model(str(path))
-    coordinates = model.getCoordinateSet()
-    names = [coordinates.get(i).getName() for i in range(coordinates.getSize())]
-    missing = [c for c in COORDINATES if c not in names]
-    if missing:
-        raise _core.ConfigError(f"{path}: the model has no coordinate {missing[0]!r}")
-    for i, name in enumerate(names):
-        if name not in COORDINATES:
-            coordinates.get(i).set_locked(True)
+    model = _load_model(path)
+    leg = _extract(model, coordinates)
+    if scale is not None:
+        scale_model(model, leg, scale)
+        leg = _extract(model, coordinates)
+    if exo is not None:
+        add_exo_links(model, leg, exo)
+    coordinate_set = model.getCoordinateSet()
+    for i in range(coordinate_set.getSize()):
+        if coordinate_set.get(i).getName() not in coordinates:
+            coordinate_set.get(i).set_locked(True)
     if not muscles:
         forces = model.updForceSet()
         for i in reversed(range(forces.getSize())):
             if osim.Muscle.safeDownCast(forces.get(i)) is not None:
                 forces.remove(i)
-    _add_motors(osim, model)
+    _add_motors(osim, model, coordinates)
     return model
 
 
-def _add_motors(osim: Any, model: Any) -> None:
-    for coordinate in COORDINATES:
+def _load_model(path: str | Path | None) -> Any:
+    osim = _opensim()
+    path = human_model_path() if path is None else Path(path)
+    if not path.is_file():
+        raise _core.ConfigError(f"OpenSim model {str(path)!r}: no such file")
+    try:
+        return osim.Model(str(path))
+    except RuntimeError as exc:  # OpenSim's parse errors
+        raise _core.ConfigError(f"OpenSim model {str(path)!r} does not load: {exc}") from None
+
+
+def _add_motors(osim: Any, model: Any, coordinates: tuple[str, str] = COORDINATES) -> None:
+    for coordinate in coordinates:
         motor = osim.CoordinateActuator(coordinate)
         motor.setName(f"{coordinate}_exo")
         motor.setOptimalForce(1.0)  # control value = torque in N·m
         motor.setMinControl(-math.inf)
         motor.setMaxControl(math.inf)
         model.addForce(motor)
+
+
+def scale_model(model: Any, leg: LegExtraction, scale: LegScale) -> None:
+    """Scale a model's leg in place as :meth:`exoctl.LegParams.scaled` scales a leg.
+
+    Every body of the thigh and the shank + foot (:attr:`LegExtraction.thigh_bodies`,
+    :attr:`LegExtraction.shank_bodies`) is scaled by ``scale.length`` in all three
+    directions with OpenSim's own ``Model.scale`` (body frames, joint offsets, the knee's
+    translation functions, COMs, muscle paths; inertias by ``length**2``); masses are
+    then multiplied by ``scale.mass`` and inertias by ``scale.mass`` again. The
+    ``scale.inertia`` factor scales the segment's inertia about its COM, parallel-axis
+    terms of the lumped bodies included: the segment's own body (``femur``, ``tibia``)
+    takes the difference, its whole inertia tensor multiplied by one factor. So
+    :func:`extract_leg` of the scaled model is ``extract_leg(...).params.scaled(...)``
+    (to rounding).
+
+    Parameters
+    ----------
+    model : opensim.Model
+    leg : LegExtraction
+        :func:`extract_leg` of `model` (before scaling).
+    scale : exoctl.LegScale
+
+    Raises
+    ------
+    ConfigError
+        If ``scale.inertia`` would make a body's inertia negative.
+    """
+    osim = _opensim()
+    bodies = model.getBodySet()
+    names = (*leg.thigh_bodies, *leg.shank_bodies)
+    if scale.length != 1.0:
+        scales = osim.ScaleSet()
+        for name in names:
+            s = osim.Scale()
+            s.setSegmentName(name)
+            s.setScaleFactors(osim.Vec3(scale.length))
+            s.setApply(True)
+            scales.cloneAndAppend(s)
+        # preserveMassDist: masses stay, inertias scale by length**2 (set below).
+        if not model.scale(model.initSystem(), scales, True, -1.0):
+            raise _core.ConfigError("OpenSim could not scale the model")
+    for name in names:
+        body = bodies.get(name)
+        body.setMass(float(body.getMass()) * scale.mass)
+        body.setInertia(_scaled_inertia(osim, body.getInertia(), scale.mass))
+    if scale.inertia != 1.0:
+        lengthened = leg.params.scaled(mass=scale.mass, length=scale.length)
+        for main, segment_i in (
+            (leg.thigh_bodies[0], lengthened.i1),
+            (leg.shank_bodies[0], lengthened.i2),
+        ):
+            body = bodies.get(main)
+            izz = float(body.getInertia().getMoments().get(2))
+            factor = 1.0 + (scale.inertia - 1.0) * segment_i / izz
+            if factor <= 0.0:
+                raise _core.ConfigError(
+                    f"LegScale.inertia = {scale.inertia:g} would give body {main!r} a negative "
+                    "inertia (its segment's inertia is mostly other bodies' parallel-axis terms)"
+                )
+            body.setInertia(_scaled_inertia(osim, body.getInertia(), factor))
+
+
+def _scaled_inertia(osim: Any, inertia: Any, factor: float) -> Any:
+    mo, pr = inertia.getMoments(), inertia.getProducts()
+    return osim.Inertia(
+        *(float(mo.get(i)) * factor for i in range(3)),
+        *(float(pr.get(i)) * factor for i in range(3)),
+    )
+
+
+def add_exo_links(model: Any, leg: LegExtraction, exo: ExoLinks) -> None:
+    """Weld exoskeleton link bodies to a model's thigh and shank, in place.
+
+    Each link with a mass is a body ``<segment body>_exo`` (e.g. ``femur_r_exo``) with
+    its COM at its origin and inertia ``(i, i, i)`` about it, on a ``WeldJoint`` at
+    ``com`` metres from the proximal joint centre along the segment line (hip centre →
+    knee centre, knee centre → ankle centre, at zero joint angles): where
+    :meth:`exoctl.LegParams.with_exo` puts it.
+
+    Parameters
+    ----------
+    model : opensim.Model
+    leg : LegExtraction
+        :func:`extract_leg` of `model` (after any scaling).
+    exo : exoctl.ExoLinks
+    """
+    osim = _opensim()
+    bodies = model.getBodySet()
+    links = (
+        (leg.thigh_bodies[0], leg.hip_in_thigh, leg.knee_in_femur, exo.thigh_mass, exo.thigh_com,
+         exo.thigh_inertia),
+        (leg.shank_bodies[0], leg.knee_in_tibia, leg.ankle_in_tibia, exo.shank_mass,
+         exo.shank_com, exo.shank_inertia),
+    )  # fmt: skip
+    for segment, proximal, distal, mass, com, inertia in links:
+        if mass == 0.0:
+            continue
+        start, end = np.array(proximal), np.array(distal)
+        at = start + com * (end - start) / np.linalg.norm(end - start)
+        link = osim.Body(
+            f"{segment}_exo", mass, osim.Vec3(0.0), osim.Inertia(inertia, inertia, inertia)
+        )
+        model.addBody(link)
+        zero = osim.Vec3(0.0)
+        weld = osim.WeldJoint(
+            f"{segment}_exo_weld",
+            bodies.get(segment),
+            osim.Vec3(float(at[0]), float(at[1]), 0.0),
+            zero,
+            link,
+            zero,
+            zero,
+        )
+        model.addJoint(weld)
+    model.finalizeConnections()
 
 
 # --------------------------------------------------------------------------- extraction
@@ -255,27 +405,40 @@ def _add_motors(osim: Any, model: Any) -> None:
 class LegExtraction:
     """The controller's nominal two-link leg read from an OpenSim model, with the details.
 
-    All positions are in the sagittal (x forward, y up) plane of the named body frame, with
-    every coordinate at 0; the z components (mediolateral) are dropped.
+    All positions are in the sagittal (x forward, y up) plane of the named body frame,
+    with the hip and knee coordinates at 0 and every other coordinate at its default
+    value (the pose the plant locks it in); the z components (mediolateral) are dropped.
+    For subject01 the thigh body is ``femur_r`` and the shank body ``tibia_r`` (``_l`` for
+    the left leg).
 
     Attributes
     ----------
     params : LegParams
-        ``m1, lc1, i1``: ``femur_r``; ``m2, lc2, i2``: ``tibia_r + talus_r + calcn_r +
-        toes_r`` lumped with the knee and ankle at 0; ``l1`` hip → knee centre, ``l2``
-        knee centre → ankle, ``g`` the model's gravity.
+        ``m1, lc1, i1``: the thigh bodies lumped; ``m2, lc2, i2``: the shank bodies
+        lumped; ``l1`` hip → knee centre, ``l2`` knee centre → ankle, ``g`` the model's
+        gravity.
     knee_in_femur : tuple of 2 floats
-        Knee centre (``tibia_r`` origin, where the knee's translation functions put it at
-        ``knee_angle_r = 0``) in the ``femur_r`` frame, m.
+        Knee centre (the knee joint's child frame, where the knee's translation functions
+        put it at knee angle 0) in the thigh body's frame, m.
     thigh_com : tuple of 2 floats
-        ``femur_r`` COM in the ``femur_r`` frame (hip centre at the origin), m.
+        Lumped thigh COM in the thigh body's frame, m.
     shank_com : tuple of 2 floats
-        Lumped shank + foot COM in the ``tibia_r`` frame (knee centre at the origin), m.
+        Lumped shank + foot COM in the shank body's frame, m.
     ankle_in_tibia : tuple of 2 floats
-        Ankle centre in the ``tibia_r`` frame, m.
+        Ankle centre (the parent frame of the joint distal to the shank body) in the
+        shank body's frame, m.
     thigh_com_angle, shank_com_angle : float
         Angle of the COM from the segment line (hip → knee, knee → ankle), rad, positive
         forward: the offsets the two-rod model leaves out.
+    hip_in_thigh, knee_in_tibia : tuple of 2 floats
+        Hip centre in the thigh body's frame, knee centre in the shank body's frame, m.
+    thigh_bodies : tuple of str
+        The thigh body (the hip joint's child) and the bodies welded to it.
+    shank_bodies : tuple of str
+        The shank body (the knee joint's child) and every body distal to it (the foot),
+        lumped with their joints at their default values.
+    joints : (str, str)
+        The joints of the hip and knee coordinates.
     """
 
     params: LegParams
@@ -285,10 +448,19 @@ class LegExtraction:
     ankle_in_tibia: tuple[float, float]
     thigh_com_angle: float
     shank_com_angle: float
+    hip_in_thigh: tuple[float, float]
+    knee_in_tibia: tuple[float, float]
+    thigh_bodies: tuple[str, ...]
+    shank_bodies: tuple[str, ...]
+    joints: tuple[str, str]
 
 
 def _xy(v: Any) -> Array:
     return np.array([float(v.get(0)), float(v.get(1))])
+
+
+def _pair(a: Array) -> tuple[float, float]:
+    return (float(a[0]), float(a[1]))
 
 
 def _angle_from(line: Array, point: Array) -> float:
@@ -298,20 +470,30 @@ def _angle_from(line: Array, point: Array) -> float:
     return float(math.atan2(cross, float(line @ point)))
 
 
-def extract_leg(path: str | Path | None = None) -> LegExtraction:
-    """Extract the nominal two-link leg from a gait10dof18musc-type model.
+def extract_leg(
+    path: str | Path | None = None, *, coordinates: tuple[str, str] = COORDINATES
+) -> LegExtraction:
+    """Extract the nominal two-link leg of one side of an OpenSim model.
 
-    Thigh: ``femur_r`` as is (mass, COM distance from the hip centre, Izz about its COM).
-    Shank + foot: ``tibia_r``, ``talus_r``, ``calcn_r``, ``toes_r`` lumped with the knee
-    and ankle at 0: total mass, combined COM, and Izz about that COM by the parallel-axis
-    theorem (each body's inertia rotated into the ``tibia_r`` frame first). ``l1`` is the
-    distance from the hip centre to the knee centre at 0, ``l2`` from the knee centre to the
-    ankle centre; ``lc1``/``lc2`` are COM distances from the hip/knee centre.
+    The chain is found from the coordinates: the thigh is the hip coordinate's joint's
+    child body, the knee coordinate's joint must join it to the shank body, and the
+    ankle is the joint (not a ``WeldJoint``) whose parent is the shank body.
+
+    Thigh: the thigh body and the bodies welded to it lumped (for subject01: ``femur_r``
+    alone). Shank + foot: the shank body and every body distal to it (``tibia_r``,
+    ``talus_r``, ``calcn_r``, ``toes_r``) lumped. Lumped: total mass, combined COM, and
+    Izz about that COM by the parallel-axis theorem (each body's inertia rotated into the
+    segment body's frame first). ``l1`` is the distance from the hip centre to the knee
+    centre, ``l2`` from the knee centre to the ankle centre; ``lc1``/``lc2`` are COM
+    distances from the hip/knee centre.
 
     Parameters
     ----------
     path : str or Path, optional
         The model file; default :func:`human_model_path` (subject01).
+    coordinates : (str, str)
+        Hip and knee coordinate names; ``("hip_flexion_l", "knee_angle_l")`` for
+        subject01's left leg.
 
     Returns
     -------
@@ -321,47 +503,72 @@ def extract_leg(path: str | Path | None = None) -> LegExtraction:
     ------
     OpenSimNotInstalledError
         If ``opensim`` cannot be imported.
+    ConfigError
+        If the file is missing, lacks a coordinate, or the coordinates are not a
+        thigh-shank chain with an ankle.
     """
-    osim = _opensim()
-    path = human_model_path() if path is None else Path(path)
-    model = osim.Model(str(path))
-    state = model.initSystem()
-    coordinates = model.getCoordinateSet()
-    for i in range(coordinates.getSize()):
-        c = coordinates.get(i)
-        if c.getMotionType() == 1:  # rotational: all angles 0
-            c.setValue(state, 0.0, False)
-    model.realizePosition(state)
-    bodies = model.getBodySet()
-    femur, tibia = bodies.get("femur_r"), bodies.get("tibia_r")
-    origin = osim.Vec3(0.0)
+    return _extract(_load_model(path), coordinates)
 
-    hip = _xy(
-        model.getJointSet()
-        .get("hip_r")
-        .getChildFrame()
-        .findStationLocationInAnotherFrame(state, origin, femur)
-    )
-    knee_frame = model.getJointSet().get("knee_r").getChildFrame()
-    knee = _xy(knee_frame.findStationLocationInAnotherFrame(state, origin, femur))
-    knee_in_tibia = _xy(knee_frame.findStationLocationInAnotherFrame(state, origin, tibia))
-    ankle = _xy(
-        model.getJointSet()
-        .get("ankle_r")
-        .getParentFrame()
-        .findStationLocationInAnotherFrame(state, origin, tibia)
-    )
-    com1 = _xy(femur.getMassCenter())
-    femur_inertia = femur.getInertia()
-    i1 = float(femur_inertia.getMoments().get(2))
 
+def _joints_by_parent(model: Any) -> dict[str, list[tuple[Any, str]]]:
+    """Parent body name -> [(joint, child body name)]."""
+    out: dict[str, list[tuple[Any, str]]] = {}
+    joints = model.getJointSet()
+    for i in range(joints.getSize()):
+        j = joints.get(i)
+        parent = j.getParentFrame().findBaseFrame().getName()
+        out.setdefault(parent, []).append((j, j.getChildFrame().findBaseFrame().getName()))
+    return out
+
+
+def _chain(model: Any, coordinates: tuple[str, str]) -> tuple[Any, Any, Any, list[str], list[str]]:
+    """(hip joint, knee joint, ankle joint, thigh bodies, shank bodies) of a model's leg."""
+    coordinate_set = model.getCoordinateSet()
+    missing = [c for c in coordinates if not coordinate_set.contains(c)]
+    if missing:
+        raise _core.ConfigError(f"the OpenSim model has no coordinate {missing[0]!r}")
+    hip = coordinate_set.get(coordinates[0]).getJoint()
+    knee = coordinate_set.get(coordinates[1]).getJoint()
+    thigh = hip.getChildFrame().findBaseFrame().getName()
+    if knee.getParentFrame().findBaseFrame().getName() != thigh:
+        raise _core.ConfigError(
+            f"the OpenSim model's knee joint {knee.getName()!r} ({coordinates[1]}) does not "
+            f"hang from the hip joint's child body {thigh!r} ({coordinates[0]})"
+        )
+    shank = knee.getChildFrame().findBaseFrame().getName()
+    children = _joints_by_parent(model)
+
+    def welded(body: str) -> list[str]:
+        out = [body]
+        for j, child in children.get(body, []):
+            if j.getConcreteClassName() == "WeldJoint":
+                out += welded(child)
+        return out
+
+    def subtree(body: str) -> list[str]:
+        out = [body]
+        for _, child in children.get(body, []):
+            out += subtree(child)
+        return out
+
+    ankles = [j for j, _ in children.get(shank, []) if j.getConcreteClassName() != "WeldJoint"]
+    if not ankles:
+        raise _core.ConfigError(
+            f"the OpenSim model has no joint distal to the shank body {shank!r} (an ankle, "
+            "for the shank length l2)"
+        )
+    return hip, knee, ankles[0], welded(thigh), subtree(shank)
+
+
+def _lump(state: Any, bodies: Any, names: Sequence[str], frame: Any) -> tuple[float, Array, float]:
+    """Total mass, COM (xy in `frame`) and Izz about that COM of the bodies `names`."""
     masses, coms, izz = [], [], []
-    for name in _SHANK_BODIES:
+    for name in names:
         b = bodies.get(name)
         masses.append(float(b.getMass()))
-        coms.append(_xy(b.findStationLocationInAnotherFrame(state, b.getMassCenter(), tibia)))
+        coms.append(_xy(b.findStationLocationInAnotherFrame(state, b.getMassCenter(), frame)))
         # Keep the Transform alive while reading its rotation: SWIG's R() is a view into it.
-        xform = b.findTransformBetween(state, tibia)
+        xform = b.findTransformBetween(state, frame)
         rot = xform.R()
         r = np.array([[float(rot.get(i, j)) for j in range(3)] for i in range(3)])
         del rot, xform
@@ -378,15 +585,38 @@ def extract_leg(path: str | Path | None = None) -> LegExtraction:
         izz.append(float((r @ tensor @ r.T)[2, 2]))
     mass = np.array(masses)
     points = np.array(coms)
-    m2 = float(mass.sum())
-    com2: Array = (mass[:, None] * points).sum(axis=0) / m2
+    total = float(mass.sum())
+    com: Array = (mass[:, None] * points).sum(axis=0) / total
     # Parallel-axis theorem about the lumped COM; z offsets do not enter Izz.
-    i2 = float(np.sum(np.array(izz) + mass * ((points - com2) ** 2).sum(axis=1)))
+    return total, com, float(np.sum(np.array(izz) + mass * ((points - com) ** 2).sum(axis=1)))
+
+
+def _extract(model: Any, coordinates: tuple[str, str]) -> LegExtraction:
+    osim = _opensim()
+    hip_joint, knee_joint, ankle_joint, thigh_names, shank_names = _chain(model, coordinates)
+    state = model.initSystem()
+    coordinate_set = model.getCoordinateSet()
+    for name in coordinates:
+        coordinate_set.get(name).setValue(state, 0.0, False)
+    model.realizePosition(state)
+    bodies = model.getBodySet()
+    femur, tibia = bodies.get(thigh_names[0]), bodies.get(shank_names[0])
+    origin = osim.Vec3(0.0)
+
+    def at(frame: Any, body: Any) -> Array:
+        return _xy(frame.findStationLocationInAnotherFrame(state, origin, body))
+
+    hip = at(hip_joint.getChildFrame(), femur)
+    knee = at(knee_joint.getChildFrame(), femur)
+    knee_in_tibia = at(knee_joint.getChildFrame(), tibia)
+    ankle = at(ankle_joint.getParentFrame(), tibia)
+    m1, com1, i1 = _lump(state, bodies, thigh_names, femur)
+    m2, com2, i2 = _lump(state, bodies, shank_names, tibia)
     gravity = model.getGravity()
     g = math.sqrt(sum(float(gravity.get(i)) ** 2 for i in range(3)))
 
     params = LegParams(
-        m1=float(femur.getMass()),
+        m1=m1,
         m2=m2,
         l1=float(np.linalg.norm(knee - hip)),
         l2=float(np.linalg.norm(ankle - knee_in_tibia)),
@@ -398,18 +628,23 @@ def extract_leg(path: str | Path | None = None) -> LegExtraction:
     )
     return LegExtraction(
         params=params,
-        knee_in_femur=(float(knee[0]), float(knee[1])),
-        thigh_com=(float(com1[0]), float(com1[1])),
-        shank_com=(float(com2[0]), float(com2[1])),
-        ankle_in_tibia=(float(ankle[0]), float(ankle[1])),
+        knee_in_femur=_pair(knee),
+        thigh_com=_pair(com1),
+        shank_com=_pair(com2),
+        ankle_in_tibia=_pair(ankle),
         thigh_com_angle=_angle_from(knee - hip, com1 - hip),
         shank_com_angle=_angle_from(ankle - knee_in_tibia, com2 - knee_in_tibia),
+        hip_in_thigh=_pair(hip),
+        knee_in_tibia=_pair(knee_in_tibia),
+        thigh_bodies=tuple(thigh_names),
+        shank_bodies=tuple(shank_names),
+        joints=(hip_joint.getName(), knee_joint.getName()),
     )
 
 
 @functools.lru_cache(maxsize=1)
 def subject01_leg() -> LegParams:
-    """The controller's nominal leg for ``opensim-human``: :func:`extract_leg` of subject01.
+    """The nominal leg extracted from subject01's right side: :func:`extract_leg`.
 
     Computed once per process (the bundled file does not change).
 
@@ -418,6 +653,28 @@ def subject01_leg() -> LegParams:
     LegParams
     """
     return extract_leg().params
+
+
+def model_leg(scenario: Scenario) -> LegParams:
+    """The nominal leg extracted from the model a scenario's plant simulates.
+
+    :func:`extract_leg` of ``scenario.model`` (its file and side; the bundled subject01,
+    right side, when ``None``), before the plant leg's scale and exoskeleton links. Use
+    it to give the controller the model's own segments:
+    ``sc.replace(leg=exoctl.LegSpec(params=model_leg(sc)))``.
+
+    Parameters
+    ----------
+    scenario : Scenario
+
+    Returns
+    -------
+    LegParams
+    """
+    spec = scenario.model_spec
+    if spec.path is None and spec.coordinates == COORDINATES:
+        return subject01_leg()
+    return extract_leg(spec.path, coordinates=spec.coordinates).params
 
 
 # --------------------------------------------------------------------------- plant
@@ -470,9 +727,8 @@ class OpenSimPlant:
     Parameters
     ----------
     model : opensim.Model
-        A model with the coordinates ``hip_flexion_r`` and ``knee_angle_r`` and the
-        actuators ``hip_flexion_r_exo`` and ``knee_angle_r_exo`` (see
-        :func:`build_leg_model`, :func:`build_human_model`).
+        A model with the two `coordinates` and an actuator ``<coordinate>_exo`` on each
+        (see :func:`build_leg_model`, :func:`build_human_model`).
     dt : float
         Control period ``T``, s.
     accuracy : float
@@ -483,6 +739,9 @@ class OpenSimPlant:
     nominal : exoctl.LegParams, optional
         The controller's leg: with it, every :meth:`reset` runs :meth:`check_timing` and
         raises :class:`exoctl.ExoError` if the check fails.
+    coordinates : (str, str)
+        The hip and knee coordinates the plant drives and reports, in exoctl's joint
+        order.
     """
 
     def __init__(
@@ -493,22 +752,24 @@ class OpenSimPlant:
         accuracy: float,
         passive_muscles: bool = False,
         nominal: LegParams | None = None,
+        coordinates: tuple[str, str] = COORDINATES,
     ) -> None:
         self._osim = osim = _opensim()
         self.dt = float(dt)
         self.accuracy = float(accuracy)
         self._passive_muscles = passive_muscles
         self.model = model
-        coordinates, forces = model.getCoordinateSet(), model.getForceSet()
-        for c in COORDINATES:
-            if not coordinates.contains(c):
+        self.coordinates = coordinates
+        coordinate_set, forces = model.getCoordinateSet(), model.getForceSet()
+        for c in coordinates:
+            if not coordinate_set.contains(c):
                 raise _core.ConfigError(f"OpenSimPlant: the model has no coordinate {c!r}")
             if not forces.contains(f"{c}_exo"):
                 raise _core.ConfigError(f"OpenSimPlant: the model has no actuator {c + '_exo'!r}")
         self._default_state = model.initSystem()
-        self._coords = tuple(coordinates.get(c) for c in COORDINATES)
+        self._coords = tuple(coordinate_set.get(c) for c in coordinates)
         self._motors = tuple(
-            osim.CoordinateActuator.safeDownCast(forces.get(f"{c}_exo")) for c in COORDINATES
+            osim.CoordinateActuator.safeDownCast(forces.get(f"{c}_exo")) for c in coordinates
         )
         self._manager: Any = None
         self._initial: Any = None
@@ -532,10 +793,17 @@ class OpenSimPlant:
         dt: float = 0.001,
         accuracy: float = HUMAN_ACCURACY,
         muscles: bool = True,
+        coordinates: tuple[str, str] = COORDINATES,
+        scale: LegScale | None = None,
+        exo: ExoLinks | None = None,
     ) -> OpenSimPlant:
         """The ``opensim-human`` plant (see :func:`build_human_model`), muscles passive."""
-        model = build_human_model(path, muscles=muscles)
-        return cls(model, dt=dt, accuracy=accuracy, passive_muscles=muscles)
+        model = build_human_model(
+            path, coordinates=coordinates, muscles=muscles, scale=scale, exo=exo
+        )
+        return cls(
+            model, dt=dt, accuracy=accuracy, passive_muscles=muscles, coordinates=coordinates
+        )
 
     def _new_manager(self) -> Any:
         osim = self._osim
@@ -680,7 +948,12 @@ class OpenSimPlant:
 def plant_for(scenario: Scenario, *, accuracy: float | None = None) -> OpenSimPlant:
     """Build the OpenSim plant a scenario names (the plant registry's factory).
 
-    The plant checks its timing at every reset against the scenario's nominal leg.
+    ``opensim-leg`` is :attr:`Scenario.plant_leg` as an OpenSim model. ``opensim-human``
+    is :attr:`Scenario.model_spec`'s model (file, side, muscles) with the plant leg's
+    ``scale`` and ``exo`` applied to the model's own segments (:func:`scale_model`,
+    :func:`add_exo_links`); the plant leg's segments (Winter's table or ``params``) are
+    the controller's business only. The plant checks its timing at every reset against
+    the scenario's nominal leg.
 
     Parameters
     ----------
@@ -703,11 +976,60 @@ def plant_for(scenario: Scenario, *, accuracy: float | None = None) -> OpenSimPl
         plant.nominal = nominal
         return plant
     if scenario.plant == "opensim-human":
+        spec, true = scenario.model_spec, scenario.plant_leg
         plant = OpenSimPlant.human(
-            dt=scenario.dt, accuracy=HUMAN_ACCURACY if accuracy is None else accuracy
+            spec.path,
+            dt=scenario.dt,
+            accuracy=HUMAN_ACCURACY if accuracy is None else accuracy,
+            muscles=spec.muscles,
+            coordinates=spec.coordinates,
+            scale=true.scale,
+            exo=true.exo,
         )
         plant.nominal = nominal
         return plant
     raise _core.ConfigError(
         f"plant {scenario.plant!r} is not an OpenSim plant ({', '.join(OPENSIM_PLANTS)})"
     )
+
+
+@functools.lru_cache(maxsize=8)
+def _coordinate_paths(path: str | None, coordinates: tuple[str, str]) -> tuple[str, str]:
+    model = _load_model(path)
+    hip, knee, *_ = _chain(model, coordinates)
+    return (
+        f"/jointset/{hip.getName()}/{coordinates[0]}",
+        f"/jointset/{knee.getName()}/{coordinates[1]}",
+    )
+
+
+def storage_labels(scenario: Scenario) -> tuple[tuple[str, str], tuple[str, str]]:
+    """The OpenSim names of a run's hip and knee: coordinate paths and actuator names.
+
+    For ``opensim-human`` they are the model's (``/jointset/hip_l/hip_flexion_l``; read
+    from the file, which needs ``opensim``); every other plant is exoctl's two-link leg,
+    named as the ``opensim-leg`` model names it (:func:`build_leg_model`).
+
+    Parameters
+    ----------
+    scenario : Scenario
+
+    Returns
+    -------
+    coordinates : (str, str)
+        Absolute paths of the two coordinates; a state's value is ``<path>/value``, its
+        speed ``<path>/speed``.
+    actuators : (str, str)
+        Names of the two exoskeleton actuators, ``<coordinate>_exo``.
+    """
+    if scenario.plant == "opensim-human":
+        spec = scenario.model_spec
+        coordinates = spec.coordinates
+        paths = _coordinate_paths(spec.path, coordinates)
+    else:
+        coordinates = COORDINATES
+        paths = (
+            f"/jointset/{_LEG_JOINTS[0]}/{coordinates[0]}",
+            f"/jointset/{_LEG_JOINTS[1]}/{coordinates[1]}",
+        )
+    return paths, (f"{coordinates[0]}_exo", f"{coordinates[1]}_exo")
