@@ -32,9 +32,11 @@ PAPER_FILES = {
     "metrics.csv",
     "metrics.json",
     "scenario.toml",
-    "timeseries_afoftsmc.csv",
-    "timeseries_csmc.csv",
-    "timeseries_ftsmc.csv",
+    *(
+        f"{kind}_{c}.{ext}"
+        for c in ("afoftsmc", "csmc", "ftsmc")
+        for kind, ext in (("timeseries", "csv"), ("states", "sto"), ("controls", "sto"))
+    ),
 }
 CONTROLLERS = ("afoftsmc", "csmc", "ftsmc")
 
@@ -114,12 +116,14 @@ def test_paper_timeseries_and_metrics_agree(paper_run: tuple[Run, Path]) -> None
     assert doc["published_inconsistent"][0]["field"] == "hip_mae"
     for name in CONTROLLERS:
         ts = _timeseries(out / f"timeseries_{name}.csv")
-        expected_columns = ["t"] + [f"{s}{j}" for s in SERIES for j in (1, 2)]
-        assert list(ts) == expected_columns
-        assert ts["t"].shape == (3000,)
-        np.testing.assert_allclose(ts["t"], np.arange(3000) * 0.001, atol=1e-12)
-        e = np.vstack([ts["q_ref1"] - ts["q1"], ts["q_ref2"] - ts["q2"]])
-        tau = np.vstack([ts["tau1"], ts["tau2"]])
+        # The header is result.COLUMNS, the names to_pandas() gives.
+        assert list(ts) == list(exoctl.result.COLUMNS)
+        assert list(ts)[1:4] == ["q_hip [rad]", "q_knee [rad]", "qd_hip [rad/s]"]
+        assert len(ts) == 1 + 2 * len(SERIES)
+        assert ts["t [s]"].shape == (3000,)
+        np.testing.assert_allclose(ts["t [s]"], np.arange(3000) * 0.001, atol=1e-12)
+        e = np.vstack([ts[f"q_ref_{j} [rad]"] - ts[f"q_{j} [rad]"] for j in ("hip", "knee")])
+        tau = np.vstack([ts[f"tau_{j} [N·m]"] for j in ("hip", "knee")])
         # metrics.csv is exactly what the time series give (written at full precision).
         row = metrics.summarize(SimpleNamespace(e=e, tau=tau, controller=name))
         for key, value in row.as_dict().items():
@@ -172,11 +176,13 @@ def test_run_a_scenario_file(tmp_path: Path) -> None:
         "metrics.json",
         "scenario.toml",
         "timeseries_csmc.csv",
+        "states_csmc.sto",
+        "controls_csmc.sto",
     }
     assert Scenario.load(out / "scenario.toml") == Scenario.load(path)
     data_rows = [line.split() for line in run.stdout.splitlines() if line.startswith("csmc")]
     assert len(data_rows) == 1 and all(math.isfinite(float(x)) for x in data_rows[0][1:])
-    assert _timeseries(out / "timeseries_csmc.csv")["t"].shape == (500,)
+    assert _timeseries(out / "timeseries_csmc.csv")["t [s]"].shape == (500,)
 
 
 def test_run_default_output_directory(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:

@@ -25,10 +25,12 @@ def test_interrupt_keeps_finished_runs(tmp_path: Path, monkeypatch: pytest.Monke
     out = tmp_path / "paper"
     assert cli.main(["paper", "--out", str(out)]) == cli.EXIT_INTERRUPTED
     files = sorted(p.name for p in out.iterdir())
-    kept = ["fit_report.json", "manifest.json", "scenario.toml", f"timeseries_{CONTROLLERS[0]}.csv"]
+    first = CONTROLLERS[0]
+    runs = [f"timeseries_{first}.csv", f"states_{first}.sto", f"controls_{first}.sto"]
+    kept = sorted(["fit_report.json", "manifest.json", "scenario.toml", *runs])
     assert files == kept
     manifest = json.loads((out / "manifest.json").read_text(encoding="utf-8"))
     assert manifest["status"] == "interrupted" and manifest["files"] == kept
-    text = (out / kept[-1]).read_text(encoding="utf-8")
+    text = (out / f"timeseries_{first}.csv").read_text(encoding="utf-8")
     assert len(text.splitlines()) == 3001  # header + every step of the finished run
     assert sorted(p.name for p in tmp_path.iterdir()) == ["paper"]  # no temporary sibling

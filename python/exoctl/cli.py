@@ -8,7 +8,10 @@ exoctl's Table 1 beside the published values and writes to DIR (default ``out/pa
 - ``metrics.csv`` (one row per controller, columns of :data:`exoctl.metrics.COLUMNS`,
   then ``steps``, ``partial`` and ``stop_reason``), ``metrics.json`` (the same with units,
   run settings, how a stopped run stopped, and the published Table 1)
-- ``timeseries_<controller>.csv`` (every per-step series of one run)
+- ``timeseries_<controller>.csv`` (every per-step series of one run; columns
+  :data:`exoctl.result.COLUMNS`, e.g. ``q_hip [rad]``)
+- ``states_<controller>.sto`` and ``controls_<controller>.sto`` (the run as OpenSim
+  storage files: coordinate values and speeds, actuator torques; :meth:`Result.to_sto`)
 - ``scenario.toml`` (the scenario run, loadable with ``exoctl run``)
 - ``fit_report.json`` (how well the periodic reference fits its samples; also printed)
 - ``manifest.json`` (command, status ``complete``/``partial``/``interrupted``, files)
@@ -71,6 +74,7 @@ from exoctl import parameters as _parameters
 from exoctl._core import ConfigError, DivergenceError, JointLimitError
 from exoctl._io import OutputSet, atomic_write
 from exoctl.reference import SIDES, UNITS, FitReport, check_plausible, fit_cycle_report
+from exoctl.result import COLUMNS, STO_KINDS
 from exoctl.scenario import CONTROLLERS, PLANTS, ReferenceSpec, Scenario
 from exoctl.simulation import SERIES, Result, simulate
 from exoctl.study import cli as _study
@@ -98,6 +102,8 @@ OUTPUT_FILES = (
     "metrics.csv",
     "metrics.json",
     "timeseries_*.csv",
+    "states_*.sto",
+    "controls_*.sto",
     "scenario.toml",
     "fit_report.json",
     "manifest.json",
@@ -243,21 +249,10 @@ def _row(label: str, result: Result) -> metrics.Row | None:
 
 
 def _timeseries_csv(result: Result) -> str:
-    names = ["t"]
-    columns = [result.t]
-    for series in SERIES:
-        data = getattr(result, series)
-        names += [f"{series}1", f"{series}2"]
-        columns += [data[0], data[1]]
     buf = io.StringIO()
     # %.17g keeps every float64 exactly.
     np.savetxt(
-        buf,
-        np.column_stack(columns),
-        fmt="%.17g",
-        delimiter=",",
-        header=",".join(names),
-        comments="",
+        buf, result.as_array(), fmt="%.17g", delimiter=",", header=",".join(COLUMNS), comments=""
     )
     return buf.getvalue()
 
@@ -321,14 +316,15 @@ def _json(doc: Mapping[str, Any]) -> str:
 
 
 def write_timeseries(result: Result, label: str, out_dir: Path) -> list[Path]:
-    """Write one run's ``timeseries_<label>.csv`` to `out_dir` (created if missing).
+    """Write one run's ``timeseries_<label>.csv``, ``states_<label>.sto`` and
+    ``controls_<label>.sto`` to `out_dir` (created if missing).
 
-    Atomic: the file is complete or absent.
+    Atomic: each file is complete or absent.
     """
     out_dir.mkdir(parents=True, exist_ok=True)
     path = out_dir / f"timeseries_{label}.csv"
     atomic_write(path, _timeseries_csv(result))
-    return [path]
+    return [path, *(result.to_sto(out_dir / f"{kind}_{label}.sto", kind) for kind in STO_KINDS)]
 
 
 def _padded(result: Result, n: int) -> Result:

@@ -13,8 +13,9 @@ from __future__ import annotations
 
 import html
 import importlib
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
+from pathlib import Path
 from types import MappingProxyType
 from typing import TYPE_CHECKING, Any, ClassVar, NamedTuple
 
@@ -22,14 +23,24 @@ import numpy as np
 from numpy.typing import NDArray
 
 from exoctl import _core, metrics
-from exoctl._validate import readonly
+from exoctl._io import atomic_write
+from exoctl._validate import config_error, readonly
 from exoctl.scenario import Scenario
 
 if TYPE_CHECKING:
     import control
     import pandas
 
-__all__ = ["JOINTS", "SERIES", "SIGNALS", "MissingExtraError", "Result", "Signal"]
+__all__ = [
+    "COLUMNS",
+    "JOINTS",
+    "SERIES",
+    "SIGNALS",
+    "STO_KINDS",
+    "MissingExtraError",
+    "Result",
+    "Signal",
+]
 
 #: The per-step series of a run, each of shape (2, N), in this order.
 SERIES = ("q", "qd", "q_ref", "qd_ref", "tau", "s", "disturbance")
@@ -90,6 +101,37 @@ def _optional(module: str, extra: str, what: str) -> Any:
 
 def _column(name: str, joint: str) -> str:
     return f"{name}_{joint} [{SIGNALS[name].unit}]"
+
+
+#: Labels of a run's table (:meth:`Result.as_array`): ``"t [s]"``, then
+#: ``"<series>_<joint> [<unit>]"`` for every :data:`SERIES`, hip before knee. The columns of
+#: :meth:`Result.to_pandas` (the first is its index) and the header of ``exoctl``'s
+#: ``timeseries_<controller>.csv``.
+COLUMNS: tuple[str, ...] = (
+    f"t [{SIGNALS['t'].unit}]",
+    *(_column(name, joint) for name in SERIES for joint in JOINTS),
+)
+
+#: What :meth:`Result.to_sto` writes: the states (coordinate values and speeds) or the
+#: controls (the exoskeleton actuators' torques).
+STO_KINDS = ("states", "controls")
+
+
+def _sto_text(name: str, labels: Sequence[str], t: Array, columns: Sequence[Array]) -> str:
+    """An OpenSim storage file (version 1 header, tab-separated, time first)."""
+    lines = [
+        name,
+        "version=1",
+        f"nRows={t.shape[0]}",
+        f"nColumns={len(labels) + 1}",
+        "inDegrees=no",
+        "endheader",
+        "\t".join(("time", *labels)),
+    ]
+    # repr-exact floats (%.17g): the file holds every float64 of the run.
+    table = np.column_stack([t, *columns])
+    lines += ["\t".join(f"{x:.17g}" for x in row) for row in table]
+    return "\n".join(lines) + "\n"
 
 
 @dataclass(frozen=True, eq=False, repr=False)
@@ -246,6 +288,68 @@ class Result:
 
     # ------------------------------------------------------------------ adapters
 
+    def as_array(self) -> Array:
+        """The run as one table: a new ``(N, 15)`` float64 array, columns :data:`COLUMNS`.
+
+        Returns
+        -------
+        ndarray
+            Column 0 is ``t``; then each :data:`SERIES` at the hip and at the knee.
+        """
+        return np.column_stack(
+            [self.t, *(getattr(self, name)[j] for name in SERIES for j in (0, 1))]
+        )
+
+    def to_sto(self, path: str | Path, kind: str = "states") -> Path:
+        """Write the run as an OpenSim storage file (``.sto``), for the OpenSim GUI and API.
+
+        ``kind="states"``: the hip and knee coordinates' values (rad) and speeds (rad/s),
+        labelled with their state-variable paths, e.g.
+        ``/jointset/hip_r/hip_flexion_r/value`` and ``.../speed`` (the labels of
+        OpenSim's own states files; the model's coordinate and joint names for
+        ``opensim-human``, the ``opensim-leg`` model's for every other plant; see
+        :func:`exoctl.plants.opensim.storage_labels`). ``kind="controls"``: the two
+        exoskeleton actuators' controls, labelled with their names
+        (``hip_flexion_r_exo``, ``knee_angle_r_exo``), each the torque the actuator
+        applied: ``tau + disturbance`` in N·m (the plant's input; ``tau`` alone is in
+        :attr:`tau`). Both have a ``time`` column (s), ``inDegrees=no`` and every
+        float64 written exactly; ``opensim.TimeSeriesTable(path)`` reads them.
+
+        Parameters
+        ----------
+        path : str or Path
+            The file to write (atomically: complete or absent).
+        kind : {"states", "controls"}
+
+        Returns
+        -------
+        Path
+            `path`.
+
+        Raises
+        ------
+        ConfigError
+            For an unknown `kind`.
+        OpenSimNotInstalledError
+            For an ``opensim-human`` run without ``opensim`` (the labels come from the
+            model file).
+        """
+        from exoctl.plants.opensim import storage_labels
+
+        if kind not in STO_KINDS:
+            raise config_error(f"Result.to_sto: kind must be one of {STO_KINDS}, got {kind!r}")
+        coordinates, actuators = storage_labels(self.scenario)
+        if kind == "states":
+            labels = [f"{c}/value" for c in coordinates] + [f"{c}/speed" for c in coordinates]
+            columns = [self.q[0], self.q[1], self.qd[0], self.qd[1]]
+        else:
+            labels = list(actuators)
+            applied = self.tau + self.disturbance
+            columns = [applied[0], applied[1]]
+        path = Path(path)
+        atomic_write(path, _sto_text(f"exoctl {self.controller} {kind}", labels, self.t, columns))
+        return path
+
     def to_pandas(self) -> pandas.DataFrame:
         """Every series as a DataFrame indexed by time.
 
@@ -264,13 +368,9 @@ class Result:
             If pandas is not installed (``pip install "exoctl[pandas]"``).
         """
         pd = _optional("pandas", "pandas", "Result.to_pandas()")
-        data = {
-            _column(name, joint): np.array(getattr(self, name)[j])
-            for name in SERIES
-            for j, joint in enumerate(JOINTS)
-        }
-        index = pd.Index(np.array(self.t), name=f"t [{SIGNALS['t'].unit}]")
-        df = pd.DataFrame(data, index=index)
+        table = self.as_array()
+        index = pd.Index(table[:, 0], name=COLUMNS[0])
+        df = pd.DataFrame(table[:, 1:], index=index, columns=list(COLUMNS[1:]))
         df.attrs["units"] = {
             _column(name, joint): SIGNALS[name].unit for name in SERIES for joint in JOINTS
         }
