@@ -7,6 +7,7 @@ is set (``scripts/check.sh`` sets it, so CI fails instead of skipping).
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import os
 import sys
@@ -21,7 +22,7 @@ import pytest
 import exoctl
 from exoctl.plants import opensim as opensim_plant
 from exoctl.plants.opensim import OpenSimNotInstalledError, OpenSimPlant
-from exoctl.scenario import LegSpec, Scenario
+from exoctl.scenario import ExoLinks, LegScale, LegSpec, ModelSpec, Scenario
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "scripts"))
 from _replay import builtin_open_loop  # scripts/ is not a package
@@ -316,6 +317,7 @@ def test_bundled_model_is_the_shared_file(shared_data: Path) -> None:
 def test_human_closed_loop_tracks_within_bound() -> None:
     # 0.3 s of AFOFTSMC on the musculoskeletal model, nominal leg extracted from it.
     sc = Scenario.paper(plant="opensim-human").replace(duration=0.3)
+    sc = sc.replace(leg=LegSpec(params=opensim_plant.model_leg(sc)))
     assert sc.leg.params == opensim_plant.subject01_leg()
     res = exoctl.simulate(sc)
     for name in ("q", "qd", "tau", "s"):
@@ -354,9 +356,33 @@ def test_human_plant_keeps_the_pelvis_and_other_joints_locked() -> None:
     assert check.check_timing(leg).ok
 
 
-def test_true_leg_is_rejected_for_the_human_plant() -> None:
-    with pytest.raises(exoctl.ConfigError, match="true_leg must be None"):
-        Scenario(plant="opensim-human", true_leg=LegSpec())
+def test_paper_scenario_is_one_behaviour_for_every_plant() -> None:
+    # Scenario.paper(plant=p) is Scenario.paper().replace(plant=p): Winter's nominal leg.
+    for plant in exoctl.scenario.PLANTS:
+        assert Scenario.paper(plant=plant) == Scenario.paper().replace(plant=plant)
+    human = Scenario.paper(plant="opensim-human")
+    assert human.leg == Scenario.paper().leg == LegSpec(body_mass=72.6, height=1.814)
+    assert human.leg.build() == exoctl.LegParams.winter()
+    assert human.model is None and human.model_spec == ModelSpec()
+
+
+def test_human_plant_takes_a_mismatch_in_scale_and_exo_only() -> None:
+    links = ExoLinks(thigh_mass=2.0, thigh_com=0.2, shank_mass=1.0, shank_com=0.15)
+    sc = Scenario.paper(plant="opensim-human")
+    heavy = sc.replace(true_leg=LegSpec(scale=LegScale(mass=1.2), exo=links))
+    assert heavy.plant_leg.scale == LegScale(mass=1.2) and heavy.leg.exo is None
+    # The segments of a model plant are the model's: true_leg cannot name others.
+    with pytest.raises(exoctl.ConfigError, match="true_leg must have leg's params"):
+        sc.replace(true_leg=LegSpec(body_mass=90.0))
+    with pytest.raises(exoctl.ConfigError, match="true_leg must have leg's params"):
+        sc.replace(true_leg=LegSpec(params=exoctl.LegParams(**_SUBJECT01)))
+    # A model belongs to a model plant only.
+    with pytest.raises(exoctl.ConfigError, match=r"Scenario\.model must be None"):
+        Scenario.paper().replace(model=ModelSpec(side="l"))
+    with pytest.raises(exoctl.ConfigError, match=r"ModelSpec\.side"):
+        ModelSpec(side="x")
+    assert ModelSpec(side="l").coordinates == ("hip_flexion_l", "knee_angle_l")
+    assert ModelSpec(hip="hip_r_flex").coordinates == ("hip_r_flex", "knee_angle_r")
 
 
 def test_opensim_plants_round_trip_through_toml() -> None:
@@ -364,6 +390,12 @@ def test_opensim_plants_round_trip_through_toml() -> None:
     assert Scenario.from_toml(sc.to_toml()) == sc
     human = Scenario(plant="opensim-human", leg=LegSpec(params=exoctl.LegParams(**_SUBJECT01)))
     assert Scenario.from_toml(human.to_toml()) == human
+    left = human.replace(
+        model=ModelSpec(path="/models/x.osim", side="l", muscles=False),
+        true_leg=LegSpec(params=exoctl.LegParams(**_SUBJECT01), scale=LegScale(length=1.1)),
+    )
+    assert "[model]" in left.to_toml()
+    assert Scenario.from_toml(left.to_toml()) == left
 
 
 _SUBJECT01 = {
@@ -384,6 +416,184 @@ def test_subject01_leg_values() -> None:
     assert opensim_plant.subject01_leg().to_dict() == pytest.approx(_SUBJECT01, rel=1e-12)
 
 
+# --------------------------------------------------------------------------- any model
+
+
+LEFT = ("hip_flexion_l", "knee_angle_l")
+
+
+@needs_opensim
+def test_left_leg_extraction_is_the_mirror_of_the_right() -> None:
+    right = opensim_plant.extract_leg()
+    left = opensim_plant.extract_leg(coordinates=LEFT)
+    assert left.thigh_bodies == ("femur_l",)
+    assert left.shank_bodies == ("tibia_l", "talus_l", "calcn_l", "toes_l")
+    assert left.joints == ("hip_l", "knee_l")
+    # subject01's legs are mirror images about the sagittal plane: the same in x-y.
+    assert left.params.to_dict() == pytest.approx(right.params.to_dict(), rel=1e-12)
+    assert left.shank_com == pytest.approx(right.shank_com, rel=1e-12)
+    assert left.knee_in_femur == pytest.approx(right.knee_in_femur, rel=1e-12)
+
+
+@needs_opensim
+def test_left_leg_plant_drives_the_left_coordinates() -> None:
+    sc = Scenario.paper(plant="opensim-human").replace(duration=0.1)
+    right = exoctl.simulate(sc)
+    left_sc = sc.replace(model=ModelSpec(side="l"))
+    left = exoctl.simulate(left_sc)
+    # The mirror-image leg tracks as the right one does (same masses, muscles, splines).
+    assert np.abs(left.q - right.q).max() < 1e-9
+    assert np.abs(left.e[0]).max() < 2e-3 and np.abs(left.e[1, 1:]).max() < 0.0529
+    # It is the left leg that moves; the right one stays locked at its default.
+    plant = opensim_plant.plant_for(left_sc)
+    assert plant.coordinates == LEFT
+    plant.reset((0.3, -0.5, 0.0, 0.0))
+    plant.step((0.0, 0.0))
+    st = plant._manager.getState()
+    coordinates = plant.model.getCoordinateSet()
+    assert coordinates.get("hip_flexion_l").getValue(st) == pytest.approx(0.3, abs=1e-3)
+    assert coordinates.get("hip_flexion_r").getValue(st) == pytest.approx(0.0, abs=1e-12)
+    assert coordinates.get("hip_flexion_r").getLocked(st)
+
+
+@needs_opensim
+def test_model_named_by_a_path_relative_to_the_scenario_file(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    import shutil
+
+    models = tmp_path / "study" / "models"
+    models.mkdir(parents=True)
+    shutil.copyfile(opensim_plant.human_model_path(), models / "my_subject.osim")
+    base = Scenario.paper(plant="opensim-human").replace(duration=0.05)
+    text = base.to_toml() + '\n[model]\npath = "models/my_subject.osim"\nside = "l"\n'
+    (tmp_path / "study" / "run.toml").write_text(text, encoding="utf-8")
+    monkeypatch.chdir(tmp_path)  # anywhere but the scenario's directory
+    sc = Scenario.load(Path("study") / "run.toml")
+    assert sc.model == ModelSpec(path=str((models / "my_subject.osim").resolve()), side="l")
+    ours = exoctl.simulate(sc)
+    bundled = exoctl.simulate(base.replace(model=ModelSpec(side="l")))
+    assert ours.q.tobytes() == bundled.q.tobytes()  # the same file, the same run
+    # The leg extraction reads the named file and side as well.
+    assert opensim_plant.model_leg(sc) == opensim_plant.extract_leg(coordinates=LEFT).params
+    missing = base.replace(model=ModelSpec(path=str(tmp_path / "absent.osim")))
+    with pytest.raises(exoctl.ConfigError, match=r"absent\.osim.*no such file"):
+        exoctl.simulate(missing)
+    with pytest.raises(exoctl.ConfigError, match="no coordinate 'knee_angle_x'"):
+        exoctl.simulate(base.replace(model=ModelSpec(knee="knee_angle_x")))
+
+
+def _extracted(model: Any, tmp_path: Path, coordinates: tuple[str, str]) -> Any:
+    path = tmp_path / "built.osim"
+    model.printToXML(str(path))
+    return opensim_plant.extract_leg(path, coordinates=coordinates)
+
+
+@needs_opensim
+def test_true_leg_scale_acts_on_the_model_as_on_a_leg(tmp_path: Path) -> None:
+    nominal = opensim_plant.extract_leg().params
+    scale = LegScale(mass=1.2, length=1.1, inertia=0.9)
+    scaled = opensim_plant.build_human_model(scale=scale)
+    # OpenSim's scaling of the bodies, joints and knee splines gives the leg that
+    # LegParams.scaled gives, to rounding.
+    got = _extracted(scaled, tmp_path, opensim_plant.COORDINATES).params
+    want = nominal.scaled(mass=1.2, length=1.1, inertia=0.9)
+    assert got.to_dict() == pytest.approx(want.to_dict(), rel=1e-12)
+    with pytest.raises(exoctl.ConfigError, match="negative inertia"):
+        opensim_plant.build_human_model(scale=LegScale(inertia=0.01))
+
+
+@needs_opensim
+def test_exo_links_are_welded_where_with_exo_puts_them(tmp_path: Path) -> None:
+    links = ExoLinks(
+        thigh_mass=2.0, thigh_com=0.2, thigh_inertia=0.05, shank_mass=1.5, shank_com=0.15,
+        shank_inertia=0.02,
+    )  # fmt: skip
+    model = opensim_plant.build_human_model(exo=links, coordinates=LEFT)
+    bodies = model.getBodySet()
+    assert bodies.get("femur_l_exo").getMass() == 2.0
+    assert bodies.get("tibia_l_exo").getInertia().getMoments().get(2) == 0.02
+    ex = _extracted(model, tmp_path, LEFT)
+    assert ex.thigh_bodies == ("femur_l", "femur_l_exo")
+    assert ex.shank_bodies[-1] == "tibia_l_exo"
+    want = opensim_plant.extract_leg(coordinates=LEFT).params.with_exo(
+        **exoctl._codec.to_table(links)
+    )
+    got = ex.params
+    assert (got.m1, got.m2) == pytest.approx((want.m1, want.m2), rel=1e-14)
+    # The links sit on the segment lines, as in with_exo; the model's own COMs are off
+    # them (0.65 deg thigh, 3.99 deg shank), so the lumped values agree to that offset.
+    assert got.to_dict() == pytest.approx(want.to_dict(), rel=2e-3)
+    # In a run the plant carries the links and the controller's leg does not: AFOFTSMC's
+    # nearly dead-beat law spends about the links' own inverse-dynamics torque on them.
+    sc = Scenario.paper(plant="opensim-human").replace(duration=0.2)
+    sc = sc.replace(leg=LegSpec(params=opensim_plant.model_leg(sc)))
+    heavy = sc.replace(true_leg=dataclasses.replace(sc.leg, exo=links))
+    plain, loaded = exoctl.simulate(sc), exoctl.simulate(heavy)
+    bare, worn = sc.leg.build(), heavy.plant_leg.build()
+    q, qd = loaded.q, loaded.qd
+    qdd = np.gradient(qd, sc.dt, axis=1)
+    links_torque = np.array(
+        [
+            (worn.mass_matrix(q[:, k]) - bare.mass_matrix(q[:, k])) @ qdd[:, k]
+            + (worn.coriolis(q[:, k], qd[:, k]) - bare.coriolis(q[:, k], qd[:, k])) @ qd[:, k]
+            + worn.gravity(q[:, k])
+            - bare.gravity(q[:, k])
+            for k in range(sc.n_steps)
+        ]
+    ).T
+    after = loaded.t >= 0.05  # past the first steps' initial-error transient
+    extra = (loaded.tau - plain.tau)[:, after]
+
+    def rms(a: np.ndarray) -> np.ndarray:
+        return np.sqrt(np.mean(a**2, axis=1))
+
+    # Measured: extra 8.19 / 1.61 N·m RMS (hip / knee), links 7.93 / 1.75, their
+    # difference 1.72 / 0.22 (the controller also answers the slightly different errors).
+    assert np.all(rms(extra - links_torque[:, after]) < 0.3 * rms(links_torque[:, after]))
+    assert np.all(rms(links_torque[:, after]) > 1.0)
+
+
+# --------------------------------------------------------------------------- .sto
+
+
+@needs_opensim
+@pytest.mark.parametrize("plant", ["continuous", "opensim-human-left"])
+def test_sto_files_are_read_by_opensim(plant: str, tmp_path: Path) -> None:
+    import opensim
+
+    sc = Scenario.paper().replace(duration=0.05)
+    if plant == "continuous":
+        sc = sc.replace(plant="continuous")
+        model = opensim_plant.build_leg_model(sc.leg.build())
+        prefix = ("/jointset/hip_r/hip_flexion_r", "/jointset/knee_r/knee_angle_r")
+        motors = ["hip_flexion_r_exo", "knee_angle_r_exo"]
+    else:
+        sc = sc.replace(plant="opensim-human", model=ModelSpec(side="l"))
+        model = opensim_plant.build_human_model(coordinates=LEFT)
+        prefix = ("/jointset/hip_l/hip_flexion_l", "/jointset/knee_l/knee_angle_l")
+        motors = ["hip_flexion_l_exo", "knee_angle_l_exo"]
+    res = exoctl.simulate(sc)
+    states = opensim.TimeSeriesTable(str(res.to_sto(tmp_path / "states.sto")))
+    labels = [f"{p}/value" for p in prefix] + [f"{p}/speed" for p in prefix]
+    assert list(states.getColumnLabels()) == labels
+    # They are the model's own state variables.
+    model.initSystem()
+    names = model.getStateVariableNames()
+    assert all(names.findIndex(label) >= 0 for label in labels)
+    assert states.getTableMetaDataAsString("inDegrees") == "no"
+    assert np.array(states.getIndependentColumn()).tobytes() == res.t.tobytes()
+    values = states.getMatrix().to_numpy()
+    assert values.tobytes() == np.vstack([res.q, res.qd]).T.copy().tobytes()
+    controls = opensim.TimeSeriesTable(str(res.to_sto(tmp_path / "controls.sto", "controls")))
+    assert list(controls.getColumnLabels()) == motors
+    assert all(model.getForceSet().contains(m) for m in motors)
+    applied = (res.tau + res.disturbance).T.copy()
+    assert controls.getMatrix().to_numpy().tobytes() == applied.tobytes()
+    with pytest.raises(exoctl.ConfigError, match="kind must be one of"):
+        res.to_sto(tmp_path / "x.sto", "forces")
+
+
 # --------------------------------------------------------------------------- without opensim
 
 
@@ -395,8 +605,11 @@ def test_missing_opensim_raises_with_install_hint(monkeypatch: pytest.MonkeyPatc
     assert isinstance(err.value, exoctl.ConfigError)
     assert isinstance(err.value, ImportError)
     opensim_plant.subject01_leg.cache_clear()  # as in a process that never had opensim
+    # The paper scenario needs no OpenSim to build (its nominal leg is Winter's) ...
+    human = Scenario.paper(plant="opensim-human")
+    # ... but extracting the model's leg does.
     with pytest.raises(OpenSimNotInstalledError):
-        Scenario.paper(plant="opensim-human")
+        opensim_plant.model_leg(human)
 
 
 def test_cli_without_opensim_exits_2_with_the_hint(
