@@ -80,6 +80,8 @@ def timing() -> None:
     print("3. timing self-check at the paper's initial state (probe 10 N·m at both joints)")
     for plant_name in opensim_plant.OPENSIM_PLANTS:
         sc = exoctl.Scenario.paper(plant=plant_name)
+        if plant_name == "opensim-human":  # the nominal response of the model's own leg
+            sc = sc.replace(leg=exoctl.LegSpec(params=opensim_plant.model_leg(sc)))
         q_ref, qd_ref = exoctl.simulation.reference_trajectory(sc)
         x0 = np.array([q_ref[0, 0], q_ref[1, 0], qd_ref[0, 0], qd_ref[1, 0]])
         plant = opensim_plant.plant_for(sc)
@@ -100,6 +102,7 @@ def human_convergence(duration: float) -> None:
     accuracies = (1e-6, opensim_plant.HUMAN_ACCURACY, 1e-10)
     for c in CONTROLLERS:
         sc = exoctl.Scenario.paper(plant="opensim-human").replace(controller=c, duration=duration)
+        sc = sc.replace(leg=exoctl.LegSpec(params=opensim_plant.model_leg(sc)))
         runs, costs = {}, {}
         for accuracy in accuracies:
             t0 = time.perf_counter()

@@ -1,8 +1,8 @@
 """How the OpenSim human model's mismatch changes each controller's errors and torques.
 
 Every run is the paper's scenario (3 s, disturbance, initial knee error) with the
-controller's nominal leg extracted from subject01 (``Scenario.paper(plant="opensim-human")``),
-on four plants:
+controller's nominal leg extracted from subject01
+(``exoctl.plants.opensim.model_leg``), on four plants:
 
 - ``nominal``: the built-in continuous plant with that same leg (no mismatch);
 - ``skeleton``: the subject01 model without its muscles (the mismatch of the coupled knee
@@ -104,6 +104,7 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.parse_args(argv)
     human = exoctl.Scenario.paper(plant="opensim-human")
+    human = human.replace(leg=exoctl.LegSpec(params=opensim_plant.model_leg(human)))
     nominal = human.replace(plant="continuous")
     mismatch_table(human.leg.build())
 

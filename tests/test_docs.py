@@ -2,8 +2,14 @@
 
 from __future__ import annotations
 
+import importlib.util
+import os
+import re
 import subprocess
 import sys
+import tomllib
+
+import pytest
 
 from conftest import REPO
 
@@ -66,3 +72,71 @@ def test_plants_doc_examples_run(tmp_path, monkeypatch) -> None:
     finally:
         plants._REGISTRY.pop("damped-leg", None)
         sys.modules.pop("doc_plants_example", None)
+
+
+# --------------------------------------------------------------------------- README snippets
+
+#: A README block whose first line is ``# pip install "exoctl[a,b]"`` needs those extras.
+_NEEDS = re.compile(r'^# pip install "exoctl\[([\w,]+)\]"')
+
+
+def _readme_blocks() -> list[tuple[str, str]]:
+    """(nearest heading, code) of every python block of the README, in order."""
+    text = (REPO / "README.md").read_text(encoding="utf-8")
+    heading, out, fence, current = "README", [], None, []
+    for line in text.splitlines():
+        if fence is None and line.startswith("```"):
+            fence, current = line.strip(), []
+        elif fence is not None and line.strip() == "```":
+            if fence == "```python":
+                out.append((heading, "\n".join(current)))
+            fence = None
+        elif fence is not None:
+            current.append(line)
+        elif line.startswith("#"):
+            heading = line.lstrip("#").strip()
+    return out
+
+
+def _missing_requirement(extra: str) -> str | None:
+    """Why `extra` is unavailable here (not an extra of pyproject.toml, or a package of it
+    cannot be imported), or ``None`` if it is installed."""
+    extras = tomllib.loads((REPO / "pyproject.toml").read_text(encoding="utf-8"))["project"][
+        "optional-dependencies"
+    ]
+    if extra not in extras:
+        return f"exoctl has no extra {extra!r} on this branch"
+    for requirement in extras[extra]:
+        name = re.split(r"[<>=!~\[ ;]", requirement, maxsplit=1)[0]
+        if name.startswith("exoctl"):
+            continue
+        # Import names are the distribution names in lower case, except SALib's.
+        module = name if name == "SALib" else name.lower().replace("-", "_")
+        if importlib.util.find_spec(module) is None:
+            return f"{requirement} is not installed"
+    return None
+
+
+_BLOCKS = _readme_blocks()
+
+
+def test_readme_has_the_user_sections() -> None:
+    headings = [h for h, _ in _BLOCKS]
+    for section in ("OpenSim users", "pandas", "reinforcement-learning"):
+        assert any(section in h for h in headings), f"README lacks a snippet under {section!r}"
+
+
+@pytest.mark.parametrize(
+    "heading, code", _BLOCKS, ids=[f"{i}-{h[:30]}" for i, (h, _) in enumerate(_BLOCKS)]
+)
+def test_readme_snippet_runs(heading: str, code: str, tmp_path, monkeypatch) -> None:
+    # Each snippet runs on its own, as a reader pastes it, in an empty directory.
+    needs = _NEEDS.match(code)
+    for extra in needs.group(1).split(",") if needs else ():
+        why = _missing_requirement(extra)
+        if why is not None:
+            if extra == "opensim" and os.environ.get("EXOCTL_REQUIRE_OPENSIM"):
+                pytest.fail(f"EXOCTL_REQUIRE_OPENSIM is set but {why}")
+            pytest.skip(f"README snippet under {heading!r} needs exoctl[{extra}]: {why}")
+    monkeypatch.chdir(tmp_path)
+    exec(compile(code, f"README.md ({heading})", "exec"), {"__name__": "readme_snippet"})
