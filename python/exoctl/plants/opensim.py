@@ -10,13 +10,17 @@ Two plants, chosen by :attr:`exoctl.Scenario.plant` (registered in :mod:`exoctl.
   inertia about the COM is ``i`` about z, and the knee frame sits at ``l1`` along the thigh's
   -y axis: the same model as exo-core's :class:`exoctl.LegParams`, so this plant checks the
   co-simulation loop against the built-in plant.
-- ``"opensim-human"``: OpenSim's subject01 (gait10dof18musc, 72.6 kg, the paper's subject;
-  bundled as ``exoctl/data/subject01.osim``). The pelvis and every coordinate except
-  ``hip_flexion_r`` and ``knee_angle_r`` are locked at their default values; the 18
-  Millard muscles are kept, with zero excitation (passive). Its knee is a ``CustomJoint``
-  whose centre translates with the knee angle, and its segments are not the controller's
-  two rods: real model mismatch. The controller's nominal leg comes from
-  :func:`subject01_leg` (documented in ``docs/opensim.md``).
+- ``"opensim-human"``: the OpenSim model :attr:`Scenario.model` names (an
+  :class:`exoctl.ModelSpec`: file, side or coordinate names), by default OpenSim's
+  subject01 (gait10dof18musc, 72.6 kg, the paper's subject; bundled as
+  ``exoctl/data/subject01.osim``), right leg. The pelvis and every coordinate except the
+  driven hip and knee are locked at their default values; the muscles (subject01: 18
+  Millard muscles) are kept, with zero excitation (passive). The plant leg's ``scale`` and
+  ``exo`` change the model (:func:`scale_model`, :func:`add_exo_links`): the "true" plant.
+  subject01's knee is a ``CustomJoint`` whose centre translates with the knee angle, and
+  its segments are not the controller's two rods: real model mismatch, whatever the
+  nominal leg (Winter's by default; :func:`model_leg` extracts the model's, documented in
+  ``docs/opensim.md``).
 
 Both get two ``CoordinateActuator``\\ s as the exoskeleton motors (optimal force 1, so the
 control value is the joint torque in N·m), driven by ``overrideActuation`` on the Manager's
