@@ -246,12 +246,12 @@ def build_human_model(
     """
     osim = _opensim()
     model = _load_model(path)
-    leg = _extract(model, coordinates)
+    _chain(model, coordinates)  # refuses a model whose hip and knee are not a leg
+    # Extracted only when needed: it initialises the whole model's system.
     if scale is not None:
-        scale_model(model, leg, scale)
-        leg = _extract(model, coordinates)
+        scale_model(model, _extract(model, coordinates), scale)
     if exo is not None:
-        add_exo_links(model, leg, exo)
+        add_exo_links(model, _extract(model, coordinates), exo)
     coordinate_set = model.getCoordinateSet()
     for i in range(coordinate_set.getSize()):
         if coordinate_set.get(i).getName() not in coordinates:
