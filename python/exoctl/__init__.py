@@ -44,6 +44,7 @@ from exoctl.scenario import (
 )
 from exoctl.simulation import job_for, simulate, simulate_batch
 from exoctl.study import Study, run_study
+from exoctl.tuning import TuneSpec, tune
 
 __all__ = [
     "ConfigError",
@@ -64,6 +65,7 @@ __all__ = [
     "Result",
     "Scenario",
     "Study",
+    "TuneSpec",
     "__version__",
     "controller_defaults",
     "controller_params",
@@ -74,4 +76,5 @@ __all__ = [
     "run_study",
     "simulate",
     "simulate_batch",
+    "tune",
 ]

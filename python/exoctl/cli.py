@@ -74,6 +74,7 @@ from exoctl.reference import SIDES, UNITS, FitReport, check_plausible, fit_cycle
 from exoctl.scenario import CONTROLLERS, PLANTS, ReferenceSpec, Scenario
 from exoctl.simulation import SERIES, Result, simulate
 from exoctl.study import cli as _study
+from exoctl.tuning import cli as _tune
 
 __all__ = ["main", "write_outputs", "write_timeseries"]
 
@@ -189,6 +190,7 @@ def _parser() -> argparse.ArgumentParser:
     _bench.add_subparser(sub)
     _parameters.add_subparser(sub)
     _study.add_subparser(sub)
+    _tune.add_subparser(sub)
     return parser
 
 
@@ -646,6 +648,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         "bench": _bench.command,
         "params": _parameters.command,
         "study": _study.command,
+        "tune": _tune.command,
     }
     command = commands[args.command]
     try:
