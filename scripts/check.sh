@@ -6,7 +6,7 @@
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
-python -m pip install --quiet --editable ".[test,opensim,study,sobol,ray,docs]"
+python -m pip install --quiet --editable ".[test,opensim,study,sobol,ray,tune,docs]"
 # The OpenSim tests must run here, not be skipped (tests/test_opensim.py).
 export EXOCTL_REQUIRE_OPENSIM=1
 

@@ -1,0 +1,294 @@
+"""Gain tuning: the shipped tune file with a tiny budget, seeds, failures, bad files, CLI."""
+
+from __future__ import annotations
+
+import csv
+import math
+import textwrap
+from pathlib import Path
+from typing import Any
+
+import pytest
+
+import exoctl
+from exoctl import cli
+from exoctl.tuning import Objective, TuneSpec, score_rows, tune
+
+pytest.importorskip("optuna")
+pytest.importorskip("pyarrow")
+pytest.importorskip("scipy")
+
+ROOT = Path(__file__).resolve().parents[1]
+PAPER = ROOT / "examples" / "tune" / "paper.toml"
+
+
+def write(tmp_path: Path, text: str, name: str = "tune.toml") -> Path:
+    path = tmp_path / name
+    path.write_text(textwrap.dedent(text), encoding="utf-8")
+    return path
+
+
+@pytest.fixture(scope="module")
+def paper_runs(tmp_path_factory: pytest.TempPathFactory) -> tuple[Any, Any, Any]:
+    """The shipped file with 3 candidates, twice from scratch, then resumed once."""
+    tmp = tmp_path_factory.mktemp("tune")
+    first = tune(PAPER, tmp / "a", trials=3, quiet=True)
+    second = tune(PAPER, tmp / "b", trials=3, quiet=True)
+    again = tune(PAPER, tmp / "a", trials=3, quiet=True, force=True)
+    return first, second, again
+
+
+def test_tuning_is_reproducible_from_the_seed(paper_runs: tuple[Any, Any, Any]) -> None:
+    first, second, _ = paper_runs
+    assert first.store != second.store  # nothing shared: both computed every run
+    assert first.computed == second.computed > 0 and first.reused == second.reused == 0
+    for c in ("csmc", "ftsmc", "afoftsmc"):
+        assert first.best[c].gains == second.best[c].gains
+        assert first.best[c].score == second.best[c].score
+    assert [t.gains for t in first.trials] == [t.gains for t in second.trials]
+    assert (first.out / "trials.csv").read_bytes() == (second.out / "trials.csv").read_bytes()
+    assert (first.out / "heldout.csv").read_bytes() == (second.out / "heldout.csv").read_bytes()
+
+
+def test_a_rerun_resumes_from_the_store(paper_runs: tuple[Any, Any, Any]) -> None:
+    first, _, again = paper_runs
+    assert again.computed == 0 and again.reused == first.computed
+    assert {c: t.gains for c, t in again.best.items()} == {
+        c: t.gains for c, t in first.best.items()
+    }
+
+
+def test_tuned_csmc_improves_on_its_starting_gains(paper_runs: tuple[Any, Any, Any]) -> None:
+    first, _, _ = paper_runs
+    start, best = first.start["csmc"].score, first.best["csmc"].score
+    assert start.conditions == best.conditions == first.spec.train.count == 8
+    assert best.objective < start.objective
+    # The starting gains are the base scenario's (the defaults: q_c = 0.6 1/s).
+    assert first.start["csmc"].gains == {}
+
+
+def test_outputs_are_a_whole_set(paper_runs: tuple[Any, Any, Any]) -> None:
+    first, _, _ = paper_runs
+    names = sorted(p.name for p in first.out.iterdir())
+    assert names == sorted(
+        [
+            "heldout.csv",
+            "report.txt",
+            "trials.csv",
+            "tune.json",
+            "tuned_afoftsmc.toml",
+            "tuned_csmc.toml",
+            "tuned_ftsmc.toml",
+        ]
+    )
+    with (first.out / "heldout.csv").open() as f:
+        rows = list(csv.DictReader(f))
+    assert [(r["controller"], r["gains"]) for r in rows] == [
+        (c, g) for c in ("csmc", "ftsmc", "afoftsmc") for g in ("start", "tuned")
+    ]
+    assert all(int(r["conditions"]) == first.spec.heldout.count == 8 for r in rows)
+    for c in ("csmc", "ftsmc", "afoftsmc"):
+        sc = exoctl.Scenario.load(first.out / f"tuned_{c}.toml")
+        assert sc.controller == c
+        assert sc == first.spec.scenario(c, first.best[c].gains)
+    assert "held-out conditions (8)" in (first.out / "report.txt").read_text()
+
+
+def test_score_counts_a_failed_condition_as_the_worst_cost() -> None:
+    obj = Objective("chattering", 1e-3, failure_cost=10.0)
+    ok = {
+        "outcome": "ok",
+        "hip_rmse": 0.01,
+        "knee_rmse": 0.02,
+        "hip_chattering": 1.0,
+        "knee_chattering": 2.0,
+        "hip_peak_tau": 5.0,
+        "knee_peak_tau": 7.0,
+        "hip_peak_dtau": 1.0,
+        "knee_peak_dtau": 1.0,
+    }
+    failed = {k: math.nan for k in ok} | {"outcome": "diverged"}
+    huge = ok | {"knee_rmse": 1e6}  # finished, but worse than a failure: capped
+    assert score_rows([ok], obj).objective == pytest.approx(0.03 + 3e-3)
+    s = score_rows([ok, failed], obj)
+    assert s.objective == pytest.approx((0.033 + 10.0) / 2)
+    assert s.failed == 1 and s.conditions == 2 and s.knee_rmse == 0.02
+    assert score_rows([huge], obj).objective == 10.0
+    assert score_rows([failed, failed], obj).objective == 10.0
+    assert math.isnan(score_rows([failed], obj).hip_rmse)
+
+
+def test_a_failed_candidate_counts_as_worst_end_to_end(tmp_path: Path) -> None:
+    """A joint range the second condition starts outside of: it fails for every candidate."""
+    path = write(
+        tmp_path,
+        """
+        [base.limits]
+        joint_min = [-3.0, -3.0]
+        joint_max = [3.0, 3.0]
+        [tune]
+        seed = 5
+        trials = 3
+        controllers = ["csmc"]
+        [objective]
+        failure_cost = 7.0
+        [space.csmc]
+        q_c = { low = 0.5, high = 50.0, log = true }
+        [train]
+        [[train.factors]]
+        field = "initial_error[1]"
+        grid = [0.0529, 4.0]
+        [heldout]
+        """,
+    )
+    res = tune(path, tmp_path / "out", quiet=True)
+    trials = [t for t in res.trials if t.number >= 0]
+    assert len(trials) == 3
+    for t in [res.start["csmc"], *trials]:
+        assert t.score.conditions == 2 and t.score.failed == 1
+        ok_cost = (
+            t.score.hip_rmse
+            + t.score.knee_rmse
+            + 1e-3 * (t.score.hip_chattering + t.score.knee_chattering)
+        )
+        assert t.score.objective == pytest.approx((ok_cost + 7.0) / 2)
+
+
+@pytest.mark.parametrize(
+    ("text", "message"),
+    [
+        (
+            "[tune]\ntrails = 3\n[space.csmc]\nq_c = {low = 1, high = 2}\n",
+            "[tune] unknown key 'trails' (did you mean 'trials'?)",
+        ),
+        (
+            "[space.csmc]\nqc = {low = 1, high = 2}\n",
+            "[space.csmc] qc: not a parameter of 'csmc'; did you mean 'q_c'",
+        ),
+        (
+            "[space.csmc]\nq_c = {low = 1, high = 2000}\n",
+            "[space.csmc] q_c: the bound 2000.0 is refused",
+        ),
+        ("[space.csmc]\nq_c = {low = 2, high = 1}\n", "[space.csmc] q_c: needs low < high"),
+        (
+            "[space.csmc]\neps = {low = 0, high = 1, log = true}\n",
+            "[space.csmc] eps: log = true needs low > 0",
+        ),
+        (
+            '[space.csmc]\n"c[2]" = {low = 1, high = 2}\n',
+            "[space.csmc] c[2]: joint index out of range",
+        ),
+        ("[space.ftsmc]\nlaw = {low = 1, high = 2}\n", "[space.ftsmc] law: a choice"),
+        (
+            "[space.afoftsmc]\nmemory = {low = 1.5, high = 20}\n",
+            "[space.afoftsmc] memory: low must be an integer",
+        ),
+        ("[space.csmc]\nq_c = {low = 1, hi = 2}\n", "[space.csmc] q_c: unknown key 'hi'"),
+        (
+            '[tune]\ncontrollers = ["pid"]\n[space.csmc]\nq_c = {low = 1, high = 2}\n',
+            "[tune] controllers: 'pid' is not a controller",
+        ),
+        (
+            '[tune]\nsampler = "grid"\n[space.csmc]\nq_c = {low = 1, high = 2}\n',
+            "[tune] sampler must be one of tpe, cmaes",
+        ),
+        (
+            '[objective]\ntorque_rate = "energy"\n[space.csmc]\nq_c = {low = 1, high = 2}\n',
+            "[objective] torque_rate must be one of",
+        ),
+        ('[tune]\ncontrollers = ["csmc"]\n', "[space] is missing"),
+    ],
+)
+def test_bad_tune_files_are_config_errors_naming_file_and_field(
+    tmp_path: Path, text: str, message: str
+) -> None:
+    path = write(tmp_path, text + "[train]\n[heldout]\n")
+    with pytest.raises(exoctl.ConfigError) as info:
+        TuneSpec.load(path)
+    assert str(info.value).startswith(f"{path}: ")
+    assert message in str(info.value)
+
+
+@pytest.mark.parametrize(
+    ("sets", "message"),
+    [
+        ("[heldout]\n", "[train] is missing"),
+        (
+            '[train]\n[[train.factors]]\nfield = "params.qc"\ngrid = [1.0]\n[heldout]\n',
+            "[train]: factor 1 (field 'params.qc'): unknown field path 'params.qc'",
+        ),
+        (
+            '[train]\n[[train.factors]]\nfield = "controller"\nchoice = ["csmc"]\n[heldout]\n',
+            "[train] factor 1 (field 'controller'): set by the tuning",
+        ),
+        (
+            '[train]\n[heldout]\n[[heldout.factors]]\nfield = "params.q_c"\ngrid = [1.0]\n',
+            "[heldout] factor 1 (field 'params.q_c'): set by the tuning",
+        ),
+        (
+            '[train]\n[[train.factors]]\nfield = "disturbance.amplitude"\nuniform = [0, 1]\n'
+            "[heldout]\n",
+            "[train] a factor is drawn: set [train] samples",
+        ),
+        (
+            "[train]\nsamples = 3\n[heldout]\n",
+            "[train] samples is set, but no factor is drawn",
+        ),
+        (
+            '[train]\n[heldout]\n[[heldout.factors]]\nfield = "reference.path"\n'
+            'choice = ["missing.csv"]\n',
+            "[heldout]: factor 1 (field 'reference.path'): value",
+        ),
+    ],
+)
+def test_bad_condition_sets_name_file_set_and_factor(
+    tmp_path: Path, sets: str, message: str
+) -> None:
+    path = write(tmp_path, "[space.csmc]\nq_c = {low = 1, high = 2}\n" + sets)
+    with pytest.raises(exoctl.ConfigError) as info:
+        TuneSpec.load(path)
+    assert str(info.value).startswith(f"{path}: ")
+    assert message in str(info.value)
+
+
+def test_cli_tunes_and_reports_and_refuses_bad_files(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    path = write(
+        tmp_path,
+        """
+        [tune]
+        name = "tiny"
+        controllers = ["csmc"]
+        [space.csmc]
+        q_c = { low = 0.5, high = 50.0, log = true }
+        [train]
+        [[train.factors]]
+        field = "duration"
+        grid = [0.5]
+        [heldout]
+        [[heldout.factors]]
+        field = "duration"
+        grid = [0.6]
+        """,
+    )
+    assert cli.main(["tune", str(path), "--trials", "2", "--quiet"]) == 0
+    out = capsys.readouterr().out
+    assert "held-out conditions (1)" in out and "CSMC" in out
+    assert (tmp_path / "tiny" / "tuned_csmc.toml").is_file()
+    assert (tmp_path / "tiny.store" / "csmc").is_dir()
+    # A second run into the same directory needs --force, and fails before running.
+    assert cli.main(["tune", str(path), "--trials", "2", "--quiet"]) == 1
+    assert "use --force" in capsys.readouterr().err
+    assert cli.main(["tune", str(path), "--trials", "2", "--quiet", "--force"]) == 0
+    assert "0 runs computed" in capsys.readouterr().out
+    bad = write(tmp_path, "[space.csmc]\nqc = {low = 1, high = 2}\n[train]\n[heldout]\n", "b.toml")
+    assert cli.main(["tune", str(bad)]) == 2
+    assert f"{bad}: [space.csmc] qc" in capsys.readouterr().err
+
+
+def test_trials_override_only_applies_to_a_file() -> None:
+    spec = TuneSpec.load(PAPER, trials=3)
+    assert spec.trials == 3
+    with pytest.raises(exoctl.ConfigError, match="trials= applies to a tune file"):
+        tune(spec, trials=4)
