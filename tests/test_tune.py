@@ -219,11 +219,11 @@ def test_bad_tune_files_are_config_errors_naming_file_and_field(
         ),
         (
             '[train]\n[[train.factors]]\nfield = "controller"\nchoice = ["csmc"]\n[heldout]\n',
-            "[train] factor 1 (field 'controller'): set by the tuning",
+            "[train]: factor 1 (field 'controller'): set by the tuning",
         ),
         (
             '[train]\n[heldout]\n[[heldout.factors]]\nfield = "params.q_c"\ngrid = [1.0]\n',
-            "[heldout] factor 1 (field 'params.q_c'): set by the tuning",
+            "[heldout]: factor 1 (field 'params.q_c'): set by the tuning",
         ),
         (
             '[train]\n[[train.factors]]\nfield = "disturbance.amplitude"\nuniform = [0, 1]\n'
@@ -292,3 +292,37 @@ def test_trials_override_only_applies_to_a_file() -> None:
     assert spec.trials == 3
     with pytest.raises(exoctl.ConfigError, match="trials= applies to a tune file"):
         tune(spec, trials=4)
+
+
+def test_an_interrupted_tune_leaves_no_output_and_resumes(tmp_path: Path) -> None:
+    path = write(
+        tmp_path,
+        """
+        [tune]
+        trials = 4
+        batch = 2
+        controllers = ["csmc"]
+        [space.csmc]
+        q_c = { low = 0.5, high = 50.0, log = true }
+        [train]
+        [[train.factors]]
+        field = "duration"
+        grid = [0.5, 0.6]
+        [heldout]
+        """,
+    )
+    calls = []
+
+    def stop_after_first_round(done: int, total: int) -> None:
+        calls.append(done)
+        if done >= 3:  # the start and the first batch of two
+            raise KeyboardInterrupt
+
+    with pytest.raises(KeyboardInterrupt):
+        tune(path, tmp_path / "out", progress=stop_after_first_round, quiet=True)
+    assert not (tmp_path / "out").exists()
+    assert not [p for p in tmp_path.iterdir() if p.name.startswith(".out")]  # no staging left
+    res = tune(path, tmp_path / "out", quiet=True)
+    assert res.reused == 2 * 3  # the start and both candidates of round 1, 2 conditions each
+    assert res.computed == 2 * 2 + 1 + 1  # round 2; the held-out start and tuned (1 condition)
+    assert calls == [0, 1, 3]

@@ -182,10 +182,9 @@ class TuneResult:
 
 
 class _Evaluator:
-    def __init__(self, spec: TuneSpec, store: Path, quiet: bool) -> None:
+    def __init__(self, spec: TuneSpec, store: Path) -> None:
         self.spec = spec
         self.store = store
-        self.quiet = quiet
         self.computed = 0
         self.reused = 0
 
@@ -316,7 +315,7 @@ def tune(
     optuna.logging.set_verbosity(optuna.logging.WARNING)
     out = Path(out) if out is not None else spec.default_out()
     store = Path(store) if store is not None else out.with_name(out.name + ".store")
-    evaluate = _Evaluator(spec, store, quiet)
+    evaluate = _Evaluator(spec, store)
     result = TuneResult(spec, out, store)
     per_controller = spec.trials + 3  # the candidates, the start, two held-out scores
     total = per_controller * len(spec.controllers)

@@ -356,7 +356,7 @@ class TuneSpec:
             for field in fields if isinstance(fields, list) else []:
                 if field == "controller" or field in tuned:
                     raise ValueError(
-                        f"[{label}] factor {i} (field {field!r}): set by the tuning, not by a "
+                        f"[{label}]: factor {i} (field {field!r}): set by the tuning, not by a "
                         "condition"
                     )
         conditions = ConditionSet(label, seed, samples, tuple(factors))
