@@ -326,3 +326,30 @@ def test_an_interrupted_tune_leaves_no_output_and_resumes(tmp_path: Path) -> Non
     assert res.reused == 2 * 3  # the start and both candidates of round 1, 2 conditions each
     assert res.computed == 2 * 2 + 1 + 1  # round 2; the held-out start and tuned (1 condition)
     assert calls == [0, 1, 3]
+
+
+def test_cmaes_sampler_is_seeded_too(tmp_path: Path) -> None:
+    pytest.importorskip("cmaes")
+    path = write(
+        tmp_path,
+        """
+        [tune]
+        trials = 4
+        batch = 2
+        startup = 0
+        sampler = "cmaes"
+        controllers = ["csmc"]
+        [space.csmc]
+        q_c = { low = 0.5, high = 50.0, log = true }
+        eps = { low = 1e-3, high = 1.0, log = true }
+        [train]
+        [[train.factors]]
+        field = "duration"
+        grid = [0.5]
+        [heldout]
+        """,
+    )
+    a = tune(path, tmp_path / "a", quiet=True)
+    b = tune(path, tmp_path / "b", quiet=True)
+    assert [t.gains for t in a.trials] == [t.gains for t in b.trials]
+    assert len({t.gains["q_c"] for t in a.trials if t.number >= 0}) == 4
