@@ -232,7 +232,7 @@ def _sampler(spec: TuneSpec, controller: str) -> Any:
             import cmaes  # noqa: F401
         except ImportError:
             raise config_error(
-                f'{spec.source}: [tune] sampler = "cmaes" needs cmaes: pip install cmaes'
+                f'{spec.source}: [tune] sampler = "cmaes" needs cmaes: pip install "exoctl[tune]"'
             ) from None
         return optuna.samplers.CmaEsSampler(seed=seed, n_startup_trials=spec.startup)
     return optuna.samplers.TPESampler(seed=seed, n_startup_trials=spec.startup)
