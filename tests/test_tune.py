@@ -353,3 +353,38 @@ def test_cmaes_sampler_is_seeded_too(tmp_path: Path) -> None:
     b = tune(path, tmp_path / "b", quiet=True)
     assert [t.gains for t in a.trials] == [t.gains for t in b.trials]
     assert len({t.gains["q_c"] for t in a.trials if t.number >= 0}) == 4
+
+
+def test_identical_candidates_each_get_one_score_per_condition(tmp_path: Path) -> None:
+    """Two integer values for four candidates: repeats run once, each is scored whole."""
+    path = write(
+        tmp_path,
+        """
+        [tune]
+        trials = 4
+        batch = 4
+        controllers = ["afoftsmc"]
+        [space.afoftsmc]
+        memory = { low = 1, high = 2 }
+        [train]
+        samples = 2
+        [[train.factors]]
+        field = "duration"
+        grid = [0.3, 0.4]
+        [[train.factors]]
+        field = "disturbance.amplitude"
+        uniform = [0.0, 10.0]
+        [heldout]
+        """,
+    )
+    res = tune(path, tmp_path / "out", quiet=True)
+    trials = [t for t in res.trials if t.number >= 0]
+    assert len({t.gains["memory"] for t in trials}) < len(trials)  # some candidate repeats
+    by_memory: dict[int, Any] = {}
+    for t in trials:
+        assert t.score.conditions == 4 and t.score.failed == 0
+        assert by_memory.setdefault(int(t.gains["memory"]), t.score) == t.score
+    for memory, score in by_memory.items():
+        alone = res.spec.study("afoftsmc", res.spec.train, [{"memory": memory}], "alone")
+        table = exoctl.run_study(alone, tmp_path / f"alone{memory}", quiet=True).to_pandas()
+        assert score_rows(table.to_dict("records"), res.spec.objective) == score

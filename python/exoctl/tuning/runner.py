@@ -207,18 +207,13 @@ class _Evaluator:
         rows = [{k: data[k][j] for k in columns} for j in range(table.num_rows)]
         if candidates is None:
             return [score_rows(rows, self.spec.objective)]
-        # The gains factor is the study's last: its levels are the candidates as coerced
-        # into the table's columns, so rows are matched to candidates by value.
-        gains = study.factors[-1]
-        groups: dict[tuple[Any, ...], list[dict[str, Any]]] = {lv: [] for lv in gains.levels}
+        # The gains factor is the last structured one, so it varies fastest among the
+        # cells: run j belongs to candidate (j // points) % candidates (spec's design order).
+        n = len(candidates)
+        groups: list[list[dict[str, Any]]] = [[] for _ in range(n)]
         for row in rows:
-            groups[tuple(row[f] for f in gains.fields)].append(row)
-        scores = []
-        for level in gains.levels:
-            mine = groups[level]
-            # Identical candidates share their rows: keep one condition set's worth.
-            scores.append(score_rows(mine[: conditions.count], self.spec.objective))
-        return scores
+            groups[(int(row["run"]) // study.points) % n].append(row)
+        return [score_rows(group, self.spec.objective) for group in groups]
 
 
 def _sampler(spec: TuneSpec, controller: str) -> Any:
