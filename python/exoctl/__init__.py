@@ -48,6 +48,7 @@ from exoctl.scenario import (
 )
 from exoctl.simulation import job_for, simulate, simulate_batch
 from exoctl.study import Study, run_study
+from exoctl.tuning import TuneSpec, tune
 
 __all__ = [
     "ActuationSpec",
@@ -72,6 +73,7 @@ __all__ = [
     "Scenario",
     "SensingSpec",
     "Study",
+    "TuneSpec",
     "__version__",
     "controller_defaults",
     "controller_params",
@@ -82,4 +84,5 @@ __all__ = [
     "run_study",
     "simulate",
     "simulate_batch",
+    "tune",
 ]
