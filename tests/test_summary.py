@@ -87,7 +87,9 @@ CASES = {
             initial_error=(0.02, -0.04, 0.1, 0.0),
         ),
         # The reference hip angle passes -0.35 rad at about 0.52 s.
-        "joint_limit": BASE.replace(limits=LimitsSpec(joint_min=(-0.35, -2.0), joint_max=(1.0, 1.0))),
+        "joint_limit": BASE.replace(
+            limits=LimitsSpec(joint_min=(-0.35, -2.0), joint_max=(1.0, 1.0))
+        ),
         "diverged": BASE.replace(disturbance=DisturbanceSpec(kind="paper", amplitude=1e306)),
     }.items()
 }
