@@ -13,6 +13,7 @@ import subprocess
 import sys
 import time
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pytest
@@ -104,10 +105,10 @@ def test_paper_with_one_stopped_run_keeps_the_others(
 ) -> None:
     real = exoctl.simulate
 
-    def ftsmc_hits_the_limit(scenario: Scenario) -> exoctl.Result:
+    def ftsmc_hits_the_limit(scenario: Scenario, **kwargs: Any) -> exoctl.Result:
         if scenario.controller == "ftsmc":
             scenario = scenario.replace(params={"law": "literal"}, limits=LimitsSpec.exoskeleton())
-        return real(scenario)
+        return real(scenario, **kwargs)
 
     monkeypatch.setattr(cli, "simulate", ftsmc_hits_the_limit)
     out = tmp_path / "paper"

@@ -96,7 +96,7 @@ def companion(gain: float, weights: FloatArray, *, c1: float, dt: float) -> Floa
 
 
 def spectral_radius(gain: float, weights: FloatArray, *, c1: float, dt: float) -> float:
-    """Largest |eigenvalue| of :func:`companion`: the loop is stable iff it is < 1."""
+    """Largest eigenvalue modulus of :func:`companion`: the loop is stable iff it is < 1."""
     return float(np.abs(np.linalg.eigvals(companion(gain, weights, c1=c1, dt=dt))).max())
 
 

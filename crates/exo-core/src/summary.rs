@@ -165,7 +165,7 @@ impl Outcome {
 /// One run reduced to its indicators.
 #[derive(Debug, Clone, PartialEq)]
 pub struct SummaryRow {
-    /// The values of the columns, in [`column`] order (NaN where a window is empty).
+    /// The values of the columns, in [`column()`] order (NaN where a window is empty).
     pub values: [f64; COLUMNS],
     /// How the run ended.
     pub outcome: Outcome,
@@ -338,7 +338,7 @@ impl Summary {
         self.len == 0
     }
 
-    /// The column values of the steps recorded so far, in [`column`] order.
+    /// The column values of the steps recorded so far, in [`column()`] order.
     pub fn values(&self) -> [f64; COLUMNS] {
         let mut out = [f64::NAN; COLUMNS];
         let per_joint = JOINT_METRICS.len();
