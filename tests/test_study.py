@@ -290,16 +290,18 @@ def test_hash_is_that_of_the_resolved_scenario() -> None:
     assert spec.scenario_hash(base) != spec.scenario_hash({**base, "params": {"memory": 101}})
 
 
-def test_canonical_toml_is_toml_and_independent_of_key_order() -> None:
-    import tomllib
+def test_canonical_json_round_trips_and_is_independent_of_key_order() -> None:
+    import json
 
     doc = exoctl.Scenario.paper().replace(limits=exoctl.LimitsSpec.exoskeleton()).to_dict()
     doc["reference"]["path"] = 'a "quoted" päth'
     doc["extra"] = {"x-y": [1e-5, -0.0, 1e16, math.inf], "flag": True}
-    text = spec.canonical_toml(doc)
-    assert tomllib.loads(text) == doc
+    text = spec.canonical_json(doc)
+    assert json.loads(text) == doc
     shuffled = dict(reversed(list(doc.items())))
-    assert spec.canonical_toml(shuffled) == text
+    assert spec.canonical_json(shuffled) == text
+    # Integers and floats stay apart: 1 and 1.0 are different scenarios' values.
+    assert spec.canonical_json({"a": 1}) != spec.canonical_json({"a": 1.0})
 
 
 # --------------------------------------------------------------------------- rows

@@ -94,7 +94,7 @@ SCHEMA: tuple[Column, ...] = (
     Column("sample", "1", "draw (design point) index within the replicate", "int64"),
     Column("seed", "1", "the study's seed (draws: SeedSequence(seed, spawn_key=...))", "int64"),
     *RUN_COLUMNS,
-    Column("scenario_hash", "", "SHA-256 of the run's resolved scenario, canonical TOML", "string"),
+    Column("scenario_hash", "", "SHA-256 of the run's resolved scenario, canonical JSON", "string"),
     Column("exoctl_version", "", "exoctl version that computed the row", "string"),
     Column("wall_time", "s", "the chunk's wall time / its runs (amortised per run)"),
 )

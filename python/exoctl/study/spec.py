@@ -52,7 +52,7 @@ __all__ = [
     "STRUCTURED_KINDS",
     "Factor",
     "Study",
-    "canonical_toml",
+    "canonical_json",
     "scenario_hash",
 ]
 
@@ -80,33 +80,13 @@ def _defaults(controller: str) -> dict[str, Any]:
     return dict(_core.controller_defaults(controller))
 
 
-_BARE_KEY = re.compile(r"^[A-Za-z0-9_-]+$")
+def canonical_json(doc: Mapping[str, Any]) -> str:
+    """JSON text of plain data with every table's keys sorted: one text per content.
 
-
-def _toml_value(x: Any) -> str:
-    if isinstance(x, bool):
-        return "true" if x else "false"
-    if isinstance(x, int):
-        return str(x)
-    if isinstance(x, float):
-        if math.isnan(x):
-            return "nan"
-        if math.isinf(x):
-            return "inf" if x > 0 else "-inf"
-        return repr(x)  # shortest round-trip form, valid TOML
-    if isinstance(x, str):
-        return json.dumps(x)  # a TOML basic string (JSON escapes are TOML escapes)
-    if isinstance(x, list | tuple):
-        return "[" + ", ".join(_toml_value(v) for v in x) + "]"
-    raise TypeError(f"no TOML form for {type(x).__name__}")
-
-
-def canonical_toml(doc: Mapping[str, Any]) -> str:
-    """TOML text of plain data with every table's keys sorted: one text per content.
-
-    ``tomllib.loads(canonical_toml(d)) == d`` for TOML-representable `d`. Written here
-    rather than with tomli_w because it runs once per run of a study (2.5x faster, timeit
-    on the paper scenario).
+    ``json.loads(canonical_json(d)) == d`` for JSON-representable `d` (tuples read back as
+    lists). JSON rather than TOML because it runs once per run of a study and the json
+    module's encoder is C: 14 µs per paper scenario against 72 µs for the hand-written
+    canonical TOML it replaced (``time.perf_counter`` over 512 documents).
 
     Parameters
     ----------
@@ -117,30 +97,15 @@ def canonical_toml(doc: Mapping[str, Any]) -> str:
     -------
     str
     """
-    lines: list[str] = []
-
-    def key(k: str) -> str:
-        return k if _BARE_KEY.match(k) else json.dumps(k)
-
-    def table(d: Mapping[str, Any], prefix: str) -> None:
-        items = sorted(d.items())
-        if prefix:
-            lines.append(f"[{prefix}]")
-        lines.extend(f"{key(k)} = {_toml_value(v)}" for k, v in items if not isinstance(v, Mapping))
-        for k, v in items:
-            if isinstance(v, Mapping):
-                table(v, f"{prefix}.{key(k)}" if prefix else key(k))
-
-    table(doc, "")
-    return "\n".join(lines) + "\n"
+    return json.dumps(doc, sort_keys=True, separators=(",", ":"), ensure_ascii=False)
 
 
 def scenario_hash(doc: Mapping[str, Any]) -> str:
-    """SHA-256 of a scenario document's canonical TOML, controller parameters resolved.
+    """SHA-256 of a scenario document's canonical JSON, controller parameters resolved.
 
-    The canonical form has every table's keys sorted and ``params`` holding every
-    parameter of the controller (its defaults with the overrides applied), so the hash
-    changes when a default changes and not when a default is restated.
+    The canonical form (:func:`canonical_json`) has every table's keys sorted and
+    ``params`` holding every parameter of the controller (its defaults with the overrides
+    applied), so the hash changes when a default changes and not when one is restated.
 
     Parameters
     ----------
@@ -164,7 +129,7 @@ def scenario_hash(doc: Mapping[str, Any]) -> str:
     controller = str(doc.get("controller", "afoftsmc"))
     if controller in CONTROLLERS:
         resolved["params"] = {**_defaults(controller), **dict(doc.get("params", {}))}
-    return hashlib.sha256(canonical_toml(resolved).encode()).hexdigest()
+    return hashlib.sha256(canonical_json(resolved).encode()).hexdigest()
 
 
 # --------------------------------------------------------------------------- field paths
