@@ -19,6 +19,7 @@ cargo test --workspace --locked
 
 ruff check python tests scripts
 ruff format --check python tests scripts
+python -m mypy python/exoctl
 python -m mypy.stubtest exoctl._core
 python -m pytest
 bash scripts/build_docs.sh

@@ -74,6 +74,24 @@ def _hints(cls: type) -> dict[str, Any]:
     return typing.get_type_hints(cls)
 
 
+@functools.cache
+def _plan(cls: type) -> tuple[tuple[str, ...], dict[str, tuple[type | None, bool]]]:
+    """The init fields of `cls` and, per field, its table class (a sub-table's spec
+    class or ``LegParams``, else None) and whether it is a path; made once per class, as
+    :func:`from_table` runs for every run of a study."""
+    plan: dict[str, tuple[type | None, bool]] = {}
+    hints = _hints(cls)
+    for f in dataclasses.fields(typing.cast(Any, cls)):
+        if not f.init:
+            continue
+        inner, _ = _unwrap_optional(hints[f.name])
+        table = isinstance(inner, type) and (
+            dataclasses.is_dataclass(inner) or inner is _core.LegParams
+        )
+        plan[f.name] = (inner if table else None, bool(f.metadata.get("path")))
+    return tuple(plan), plan
+
+
 def _unwrap_optional(tp: Any) -> tuple[Any, bool]:
     """(the type inside ``X | None``, whether None is allowed)."""
     args = typing.get_args(tp)
@@ -140,19 +158,15 @@ def from_table(cls: type[_T], table: Any, where: str = "", *, base_dir: Path | N
             return typing.cast(_T, _core.LegParams(**table))
         except _core.ConfigError as exc:
             raise prefixed(f"[{where}]", exc) from None
-    fields = {f.name: f for f in dataclasses.fields(typing.cast(Any, cls)) if f.init}
-    _check_keys(table, tuple(fields), where)
-    hints = _hints(cls)
+    allowed, plan = _plan(typing.cast(type, cls))
+    _check_keys(table, allowed, where)
     kwargs: dict[str, Any] = {}
     for name, value in table.items():
-        f = fields[name]
-        inner, _ = _unwrap_optional(hints[name])
-        sub = f"{where}.{name}" if where else name
-        if isinstance(inner, type) and (
-            dataclasses.is_dataclass(inner) or inner is _core.LegParams
-        ):
+        inner, is_path = plan[name]
+        if inner is not None:
+            sub = f"{where}.{name}" if where else name
             kwargs[name] = from_table(inner, value, sub, base_dir=base_dir)
-        elif f.metadata.get("path") and isinstance(value, str) and value and base_dir:
+        elif is_path and isinstance(value, str) and value and base_dir:
             path = Path(value)
             kwargs[name] = str(path if path.is_absolute() else (base_dir / path).resolve())
         else:

@@ -115,8 +115,11 @@ def real(
     ConfigError
         If the value is not a finite real number or violates the sign requirement.
     """
-    if isinstance(value, bool) or not isinstance(value, numbers.Real):
-        raise config_error(f"{name} must be a number, got {_describe(value)}")
+    # Plain float and int first: the numbers.Real ABC check costs more than the rest of
+    # this function, which runs dozens of times per scenario (every run of a study).
+    if type(value) is not float and type(value) is not int:
+        if isinstance(value, bool) or not isinstance(value, numbers.Real):
+            raise config_error(f"{name} must be a number, got {_describe(value)}")
     x = float(value)
     if math.isnan(x) or (finite and not math.isfinite(x)):
         raise config_error(f"{name} must be {'finite' if finite else 'a number'}, got {x!r}")
@@ -207,7 +210,11 @@ def real_vector(name: str, value: Any, length: int, **kwargs: bool) -> tuple[flo
     ConfigError
         If `value` is not such a sequence.
     """
-    if isinstance(value, (str, bytes)) or not isinstance(value, (Sequence, np.ndarray)):
+    if (
+        type(value) is not tuple
+        and type(value) is not list
+        and (isinstance(value, (str, bytes)) or not isinstance(value, (Sequence, np.ndarray)))
+    ):
         raise config_error(f"{name} must be a sequence of {length} numbers, got {_describe(value)}")
     items = list(value)
     if len(items) != length:

@@ -27,13 +27,14 @@ through TOML (:meth:`Scenario.to_toml` / :meth:`Scenario.from_toml`, :meth:`Scen
 from __future__ import annotations
 
 import dataclasses
+import functools
 import numbers
 import os
 import tomllib
 from collections.abc import Callable, Iterator, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Any, TypeVar
 
 import numpy as np
 import tomli_w
@@ -829,6 +830,16 @@ _LIMITS = ("max_torque", "max_rate", "joint_min", "joint_max")
 # --------------------------------------------------------------------------- scenario
 
 
+_Part = TypeVar("_Part")
+
+
+@functools.cache
+def _ideal(cls: type[_Part]) -> _Part:
+    """The default (ideal) instance of a realism section, built once: a scenario compares
+    its sections with it on every construction."""
+    return cls()
+
+
 @dataclass(frozen=True)
 class Scenario:
     """Everything one closed-loop run needs. Defaults are the paper's setup.
@@ -936,17 +947,17 @@ class Scenario:
                 raise config_error(
                     f"Scenario.{name} must be a {cls.__name__}, got {type(value).__name__}"
                 )
-        for name, cls in (
+        for name, part in (
             ("sensing", SensingSpec),
             ("actuation", ActuationSpec),
             ("joints", JointSpec),
         ):
             value = getattr(self, name)
-            if value is not None and not isinstance(value, cls):
+            if value is not None and not isinstance(value, part):
                 raise config_error(
-                    f"Scenario.{name} must be a {cls.__name__} or None, got {type(value).__name__}"
+                    f"Scenario.{name} must be a {part.__name__} or None, got {type(value).__name__}"
                 )
-            if value == cls():
+            if value == _ideal(part):
                 # The ideal part is no part: one spelling, so equal scenarios compare equal
                 # and the paper's TOML has no empty sections.
                 object.__setattr__(self, name, None)

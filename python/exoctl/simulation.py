@@ -303,8 +303,9 @@ def simulate_batch(
             slots[i] = failure
         except OSError as failure:
             # An unreadable reference file is this scenario's bad input, not the batch's.
-            slots[i] = _core.ConfigError(f"cannot read the reference: {failure}")
-            slots[i].__cause__ = failure
+            unreadable = _core.ConfigError(f"cannot read the reference: {failure}")
+            unreadable.__cause__ = failure
+            slots[i] = unreadable
     outs = _core.simulate_batch([job for _, job in in_core])
     for (i, _), out in zip(in_core, outs, strict=True):
         slots[i] = out if isinstance(out, _core.ExoError) else Result.from_arrays(scenarios[i], out)
