@@ -269,3 +269,14 @@ def test_atomic_write_keeps_the_old_file_on_failure(tmp_path: Path) -> None:
     atomic_write(target, b"new\n")
     assert target.read_bytes() == b"new\n"
     assert target.stat().st_mode & 0o777 != 0o600  # not the temporary file's mode
+
+
+def test_paper_presets_are_the_scenario_modules_list(capsys: pytest.CaptureFixture[str]) -> None:
+    from exoctl.scenario import PRESETS
+
+    for name in PRESETS:
+        assert cli._parser().parse_args(["paper", "--preset", name]).preset == name
+    with pytest.raises(SystemExit) as info:
+        cli._parser().parse_args(["paper", "--preset", "realstic"])
+    assert info.value.code == 2
+    assert "choose from " + ", ".join(repr(p) for p in PRESETS) in capsys.readouterr().err

@@ -278,6 +278,47 @@ def test_base_file_and_inline_base(tmp_path: Path) -> None:
         exoctl.Study.load(write(tmp_path, "[base]\ncontroler = 'csmc'\n"))
 
 
+def test_base_names_a_preset_from_the_one_list(tmp_path: Path) -> None:
+    from exoctl.scenario import PRESETS
+
+    for name, preset in PRESETS.items():
+        study = exoctl.Study.load(write(tmp_path, f"base = '{name}'\n"))
+        assert study.base.to_dict() == preset().to_dict()
+    assert exoctl.Study.load(write(tmp_path, "base = 'realistic'\n")).base.actuation.delay == 1
+    path = write(tmp_path, "base = 'realstic'\n")
+    with pytest.raises(exoctl.ConfigError) as err:
+        exoctl.Study.load(path)
+    assert str(err.value).startswith(f"{path}: base: unknown preset 'realstic'")
+    assert "did you mean 'realistic'?" in str(err.value)
+    # A name with a suffix or a directory is a file, never a preset.
+    with pytest.raises(exoctl.ConfigError, match="cannot read"):
+        exoctl.Study.load(write(tmp_path, "base = 'realistic.toml'\n"))
+
+
+def test_a_factor_sets_the_noise_seed_which_draws_new_noise_only_if_there_is_noise() -> None:
+    def knee_errors(noise: float) -> list[float]:
+        study = exoctl.Study.from_dict(
+            {
+                "base": "realistic",
+                "factors": [
+                    {"field": "duration", "choice": [0.2]},
+                    {"field": "controller", "choice": ["csmc"]},
+                    {"field": "sensing.noise", "choice": [[noise, noise]]},
+                    {"field": "sensing.seed", "grid": [0, 0, 1]},
+                ],
+            }
+        )
+        docs = [study.run_doc(study.run_values(j)) for j in range(study.n_runs)]
+        assert [d["sensing"]["seed"] for d in docs] == [0, 0, 1]
+        runs = [exoctl.simulate(exoctl.Scenario.from_dict(d)) for d in docs]
+        return [float(np.sqrt(np.mean(r.e[1] ** 2))) for r in runs]
+
+    same, again, other = knee_errors(1e-3)
+    assert same == again and other != same
+    quiet = knee_errors(0.0)  # the preset's encoders: quantisation only
+    assert quiet[0] == quiet[1] == quiet[2]
+
+
 def test_hash_is_that_of_the_resolved_scenario() -> None:
     study = exoctl.Study.load(ROOT / "examples/studies/mass-mc.toml")
     for j in (0, 1500):

@@ -75,7 +75,7 @@ from exoctl._core import ConfigError, DivergenceError, JointLimitError
 from exoctl._io import OutputSet, atomic_write
 from exoctl.reference import SIDES, UNITS, FitReport, check_plausible, fit_cycle_report
 from exoctl.result import COLUMNS, STO_KINDS
-from exoctl.scenario import CONTROLLERS, PLANTS, ReferenceSpec, Scenario
+from exoctl.scenario import CONTROLLERS, PLANTS, PRESETS, ReferenceSpec, Scenario
 from exoctl.simulation import SERIES, Result, simulate
 from exoctl.study import cli as _study
 from exoctl.tuning import cli as _tune
@@ -158,7 +158,7 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--plant", choices=PLANTS, default="continuous", help="plant model")
     p.add_argument(
         "--preset",
-        choices=("paper", "realistic"),
+        choices=tuple(PRESETS),
         default="paper",
         help="paper: the published setup; realistic: encoders, delay, motors, limits and "
         "friction of docs/realism.md (Table 1 is still printed beside the published one)",
@@ -555,8 +555,7 @@ def _status(outcome: _Outcome) -> int:
 
 
 def _cmd_paper(args: argparse.Namespace) -> int:
-    preset = Scenario.realistic if args.preset == "realistic" else Scenario.paper
-    base = preset(plant=args.plant)
+    base = PRESETS[args.preset](plant=args.plant)
     flags = f"--plant {base.plant}" + ("" if args.preset == "paper" else f" --preset {args.preset}")
     toml = (
         f"# `exoctl paper {flags}` ran this scenario with controller = "

@@ -60,6 +60,7 @@ __all__ = [
     "CONTROLLERS",
     "DISTURBANCES",
     "PLANTS",
+    "PRESETS",
     "VELOCITY_ESTIMATORS",
     "ActuationSpec",
     "DisturbanceSpec",
@@ -1280,3 +1281,11 @@ class Scenario:
         path = Path(path)
         text = read_toml_text(path)  # ConfigError: not a regular UTF-8 file, too large
         return cls.from_toml(text, source=str(path), base_dir=path.parent)
+
+
+#: The named presets, ``name -> constructor(plant=...)``: the one list that a study's or
+#: tune file's ``base = "NAME"`` and ``exoctl paper --preset NAME`` accept.
+PRESETS: dict[str, Callable[..., Scenario]] = {
+    "paper": Scenario.paper,
+    "realistic": Scenario.realistic,
+}

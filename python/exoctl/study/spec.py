@@ -1,7 +1,8 @@
 """The study file: a base scenario, factors, and the design of runs they expand to.
 
-A study file (TOML) holds ``base`` (``"paper"``, a scenario file relative to the study
-file, or an inline ``[base]`` table), a ``[study]`` table (``name``, ``seed``,
+A study file (TOML) holds ``base`` (a preset name of :data:`exoctl.scenario.PRESETS`,
+``"paper"`` or ``"realistic"``; a scenario file, with its suffix, relative to the study
+file; or an inline ``[base]`` table), a ``[study]`` table (``name``, ``seed``,
 ``samples``, ``chunk_size``, ``keep_traces``, ``keep_traces_by``) and ``[[factors]]``.
 Each factor sets one field path (``field = "params.q_c"``) or several that vary together
 (``fields = [...]``) by one kind:
@@ -44,7 +45,7 @@ from typing import Any
 import numpy as np
 
 from exoctl._validate import config_error
-from exoctl.scenario import CONTROLLERS, ExoLinks, Scenario
+from exoctl.scenario import CONTROLLERS, PRESETS, ExoLinks, Scenario
 
 __all__ = [
     "DRAWN_KINDS",
@@ -659,8 +660,15 @@ class Study:
         self._draw_cache: dict[int, dict[int, np.ndarray]] = {}
 
     def _base(self, base: Any, base_dir: Path | None) -> Scenario:
-        if base == "paper":
-            return Scenario.paper()
+        if isinstance(base, str) and not _names_a_file(base):
+            if base in PRESETS:
+                return PRESETS[base]()
+            close = difflib.get_close_matches(base, PRESETS, n=3, cutoff=0.6)
+            hint = f"; did you mean {', '.join(repr(c) for c in close)}?" if close else ""
+            raise ValueError(
+                f"base: unknown preset {base!r}{hint} (presets: {', '.join(PRESETS)}; "
+                "a scenario file is named with its .toml suffix)"
+            )
         if isinstance(base, str):
             path = Path(base)
             if not path.is_absolute() and base_dir is not None:
@@ -671,7 +679,10 @@ class Study:
                 raise ValueError(f"base: cannot read {path}: {exc.strerror or exc}") from None
         if isinstance(base, Mapping):
             return Scenario.from_dict(base, source="[base]", base_dir=base_dir)
-        raise ValueError(f'base must be "paper", a scenario file or a [base] table, got {base!r}')
+        raise ValueError(
+            f"base must be a preset ({', '.join(PRESETS)}), a scenario file or a [base] table, "
+            f"got {base!r}"
+        )
 
     def _check_keep_by(self) -> None:
         from exoctl.study.engine import METRICS
@@ -923,6 +934,12 @@ def _copy(doc: Any) -> Any:
     if isinstance(doc, list):
         return [_copy(x) for x in doc]
     return doc
+
+
+def _names_a_file(base: str) -> bool:
+    """A base string with a suffix or a directory is a scenario file; a bare word a preset."""
+    path = Path(base)
+    return bool(path.suffix) or path.name != base
 
 
 def _int(value: Any, what: str, minimum: int) -> int:

@@ -1,11 +1,11 @@
 """The tune file: a base scenario, controllers, search spaces, objective and conditions.
 
-A tune file (TOML) holds ``base`` (resolved as a study's ``base``: ``"paper"``, a scenario
-file relative to the tune file, or an inline ``[base]`` table), a ``[tune]`` table, an
-``[objective]`` table, one ``[space.CONTROLLER]`` table per tuned controller and two
-condition sets, ``[train]`` and ``[heldout]``, each a study's seed, samples and
-``[[train.factors]]`` / ``[[heldout.factors]]`` in the study file's factor syntax
-(:mod:`exoctl.study.spec`). The format is documented in ``docs/tuning.md``.
+A tune file (TOML) holds ``base`` (resolved as a study's ``base``: a preset name such as
+``"realistic"``, a scenario file relative to the tune file, or an inline ``[base]``
+table), a ``[tune]`` table, an ``[objective]`` table, one ``[space.CONTROLLER]`` table
+per tuned controller and two condition sets, ``[train]`` and ``[heldout]``, each a
+study's seed, samples and ``[[train.factors]]`` / ``[[heldout.factors]]`` in the study
+file's factor syntax (:mod:`exoctl.study.spec`). The format is documented in ``docs/tuning.md``.
 
 Each candidate of a controller is evaluated on every condition of a set: the set's
 factors plus one ``zip`` factor over the candidates' gains make one
