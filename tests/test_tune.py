@@ -287,11 +287,17 @@ def test_cli_tunes_and_reports_and_refuses_bad_files(
     assert f"{bad}: [space.csmc] qc" in capsys.readouterr().err
 
 
-def test_trials_override_only_applies_to_a_file() -> None:
-    spec = TuneSpec.load(PAPER, trials=3)
-    assert spec.trials == 3
+def test_trials_and_seed_overrides_only_apply_to_a_file() -> None:
+    spec = TuneSpec.load(PAPER, trials=3, seed=7)
+    assert (spec.trials, spec.seed) == (3, 7)
+    # The file's condition sets give their own seeds: only the samplers change.
+    assert (spec.train.seed, spec.heldout.seed) == (1, 2)
     with pytest.raises(exoctl.ConfigError, match="trials= applies to a tune file"):
         tune(spec, trials=4)
+    with pytest.raises(exoctl.ConfigError, match="seed= applies to a tune file"):
+        tune(spec, seed=8)
+    with pytest.raises(exoctl.ConfigError, match="seed must be an integer >= 0"):
+        TuneSpec.load(PAPER, seed=-1)
 
 
 def test_an_interrupted_tune_leaves_no_output_and_resumes(tmp_path: Path) -> None:

@@ -1,4 +1,4 @@
-"""``exoctl tune FILE [--out DIR] [--trials N] [--store DIR] [--force] [--quiet]``.
+"""``exoctl tune FILE [--out DIR] [--trials N] [--seed S] [--store DIR] [--force] [--quiet]``.
 
 Tunes the file's controllers, prints the report (training objective from the starting
 to the tuned gains, the held-out table, the tuned gains) and writes the output set.
@@ -26,6 +26,7 @@ def add_subparser(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> N
     t.add_argument("file", type=Path, metavar="FILE")
     t.add_argument("--out", type=Path, default=None, help="output directory")
     t.add_argument("--trials", type=int, default=None, help="override [tune] trials")
+    t.add_argument("--seed", type=int, default=None, help="override [tune] seed")
     t.add_argument("--store", type=Path, default=None, help="chunk store (default OUT.store)")
     t.add_argument("--force", action="store_true", help="replace an earlier tune's output")
     t.add_argument("--quiet", action="store_true", help="no progress bar")
@@ -36,7 +37,7 @@ def command(args: argparse.Namespace) -> int:
     from exoctl.tuning.runner import format_table, tune
     from exoctl.tuning.spec import TuneSpec
 
-    spec = TuneSpec.load(args.file, trials=args.trials)
+    spec = TuneSpec.load(args.file, trials=args.trials, seed=args.seed)
     try:
         result = tune(spec, args.out, store=args.store, force=args.force, quiet=args.quiet)
     except OSError as exc:

@@ -260,6 +260,7 @@ def tune(
     out: str | Path | None = None,
     *,
     trials: int | None = None,
+    seed: int | None = None,
     store: str | Path | None = None,
     force: bool = False,
     quiet: bool = False,
@@ -275,6 +276,8 @@ def tune(
         whole or not at all; it must be absent or empty unless `force`.
     trials : int, optional
         With a tune file: overrides ``[tune] trials``.
+    seed : int, optional
+        With a tune file: overrides ``[tune] seed``.
     store : str or Path, optional
         The studies' chunk store; default ``OUT.store`` beside `out`. Kept, so that a
         rerun resumes.
@@ -300,9 +303,10 @@ def tune(
         On Ctrl-C; finished chunks are in the store and a rerun resumes.
     """
     if not isinstance(spec, TuneSpec):
-        spec = TuneSpec.load(spec, trials=trials)
-    elif trials is not None:
-        raise config_error("trials= applies to a tune file; TuneSpec.load takes it")
+        spec = TuneSpec.load(spec, trials=trials, seed=seed)
+    elif trials is not None or seed is not None:
+        given = "trials=" if trials is not None else "seed="
+        raise config_error(f"{given} applies to a tune file; TuneSpec.load takes it")
     try:
         import optuna
     except ImportError:

@@ -199,13 +199,14 @@ class TuneSpec:
         source: str = "<tune>",
         base_dir: Path | None = None,
         trials: int | None = None,
+        seed: int | None = None,
         path: Path | None = None,
     ) -> None:
         self.source = source
         self.base_dir = base_dir
         self.path = path
         try:
-            self._build(data, trials)
+            self._build(data, trials, seed)
         except ValueError as exc:
             from exoctl._core import ConfigError
 
@@ -215,7 +216,7 @@ class TuneSpec:
 
     # ----------------------------------------------------------------- parsing
 
-    def _build(self, data: Mapping[str, Any], trials: int | None) -> None:
+    def _build(self, data: Mapping[str, Any], trials: int | None, seed: int | None) -> None:
         _unknown(data, _TOP_KEYS, "top level:")
         # The base is resolved exactly as a study's (same names, same messages).
         self.base = Study.from_dict(
@@ -226,7 +227,8 @@ class TuneSpec:
         self.name = tune.get("name", Path(self.source).stem if self.path else "tune")
         if not isinstance(self.name, str) or not re.fullmatch(r"[A-Za-z0-9_.-]+", self.name):
             raise ValueError(f"[tune] name must be letters, digits, '_', '.', '-': {self.name!r}")
-        self.seed = _int(tune.get("seed", 0), "[tune] seed", 0)
+        given_seed = tune.get("seed", 0) if seed is None else seed
+        self.seed = _int(given_seed, "seed" if seed is not None else "[tune] seed", 0)
         given = tune.get("trials", 32) if trials is None else trials
         self.trials = _int(given, "trials" if trials is not None else "[tune] trials", 1)
         self.batch = _int(tune.get("batch", 8), "[tune] batch", 1)
@@ -418,7 +420,9 @@ class TuneSpec:
     # ----------------------------------------------------------------- constructors
 
     @classmethod
-    def load(cls, path: str | Path, *, trials: int | None = None) -> TuneSpec:
+    def load(
+        cls, path: str | Path, *, trials: int | None = None, seed: int | None = None
+    ) -> TuneSpec:
         """Read a tune file.
 
         Parameters
@@ -428,6 +432,9 @@ class TuneSpec:
             directory.
         trials : int, optional
             Overrides ``[tune] trials`` (e.g. ``3`` for a quick check).
+        seed : int, optional
+            Overrides ``[tune] seed``: another sampler draw of the same file (and other
+            conditions for a set that does not give its own seed).
 
         Returns
         -------
@@ -446,7 +453,9 @@ class TuneSpec:
             data = tomllib.loads(text)
         except tomllib.TOMLDecodeError as exc:
             raise config_error(f"{path}: invalid TOML: {exc}") from None
-        return cls(data, source=str(path), base_dir=path.parent, trials=trials, path=path)
+        return cls(
+            data, source=str(path), base_dir=path.parent, trials=trials, seed=seed, path=path
+        )
 
     @classmethod
     def from_dict(
@@ -456,9 +465,10 @@ class TuneSpec:
         source: str = "<tune>",
         base_dir: Path | None = None,
         trials: int | None = None,
+        seed: int | None = None,
     ) -> TuneSpec:
         """Build from parsed TOML data (see :meth:`load`)."""
-        return cls(data, source=source, base_dir=base_dir, trials=trials)
+        return cls(data, source=source, base_dir=base_dir, trials=trials, seed=seed)
 
     def default_out(self) -> Path:
         """Beside the tune file, named after the tune (``./NAME`` without a file)."""
