@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import importlib.util
+import json
 import os
 import re
 import subprocess
@@ -100,10 +101,25 @@ def test_realism_table_is_what_the_script_prints() -> None:
         cwd=REPO,
     )
     doc = (REPO / "docs" / "realism.md").read_text(encoding="utf-8")
+    # The accelerations, the paper-gains table, the tuned-gains table, the held-out table.
     blocks = proc.stdout.strip().split("\n\n")
-    assert len(blocks) == 2 and blocks[1].count("\n") >= 30, blocks
+    assert len(blocks) == 4 and all(b.count("\n") >= 30 for b in blocks[1:3]), blocks
     for block in blocks:
         assert block in doc, "docs/realism.md is stale: rerun scripts/realism_table.py"
+    # The shipped gains reproduce the tune's own held-out scores (its "all" rows).
+    shipped = json.loads(
+        (REPO / "examples" / "tune" / "realistic.tuned.json").read_text(encoding="utf-8")
+    )
+    for controller, entry in shipped["controllers"].items():
+        score = entry["heldout"]["tuned"]
+        row = next(
+            line.split(" | ")
+            for line in blocks[3].splitlines()
+            if line.startswith(f"| {controller.upper()} | tuned | all |")
+        )
+        assert row[3].startswith(f"{score['failed']}/{score['conditions']}")
+        if score["hip_rmse"] is not None:
+            assert row[4:6] == [f"{score['hip_rmse']:.2e}", f"{score['knee_rmse']:.2e}"]
 
 
 def test_rl_doc_examples_run(capsys) -> None:

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import csv
+import json
 import math
 import textwrap
 from pathlib import Path
@@ -20,6 +21,7 @@ pytest.importorskip("scipy")
 
 ROOT = Path(__file__).resolve().parents[1]
 PAPER = ROOT / "examples" / "tune" / "paper.toml"
+REALISTIC = ROOT / "examples" / "tune" / "realistic.toml"
 
 
 def write(tmp_path: Path, text: str, name: str = "tune.toml") -> Path:
@@ -285,6 +287,22 @@ def test_cli_tunes_and_reports_and_refuses_bad_files(
     bad = write(tmp_path, "[space.csmc]\nqc = {low = 1, high = 2}\n[train]\n[heldout]\n", "b.toml")
     assert cli.main(["tune", str(bad)]) == 2
     assert f"{bad}: [space.csmc] qc" in capsys.readouterr().err
+
+
+def test_the_realistic_file_tunes_under_the_preset_and_its_gains_are_shipped(
+    tmp_path: Path,
+) -> None:
+    spec = TuneSpec.load(REALISTIC)
+    assert spec.base.to_dict() == exoctl.Scenario.realistic().to_dict()
+    paper = TuneSpec.load(PAPER)
+    assert (spec.train, spec.heldout) == (paper.train, paper.heldout)
+    res = tune(REALISTIC, tmp_path / "r", trials=2, quiet=True)
+    assert set(res.heldout) == {"csmc", "ftsmc", "afoftsmc"}
+    # scripts/realism_table.py reads these; they must be the file's gains.
+    shipped = json.loads(REALISTIC.with_suffix(".tuned.json").read_text(encoding="utf-8"))
+    assert shipped["source"] == "examples/tune/realistic.toml" and shipped["trials"] == 100
+    for c, gains in spec.spaces.items():
+        assert list(shipped["controllers"][c]["best"]) == [g.name for g in gains]
 
 
 def test_trials_and_seed_overrides_only_apply_to_a_file() -> None:
