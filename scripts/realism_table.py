@@ -20,6 +20,7 @@ import argparse
 import json
 from collections.abc import Mapping
 from pathlib import Path
+from typing import NamedTuple
 
 import numpy as np
 
@@ -83,19 +84,29 @@ def _with_gains(sc: Scenario, controller: str, gains: Gains | None) -> Scenario:
     return Scenario.from_dict(doc, source="realism_table")
 
 
-def _outcome(sc: Scenario) -> Row | str:
+class Stop(NamedTuple):
+    """How a run that did not finish stopped; sorts by time."""
+
+    t: float
+    kind: str
+
+    def __str__(self) -> str:
+        return f"{self.kind} at t = {self.t:.3f} s"
+
+
+def _outcome(sc: Scenario) -> Row | Stop:
     """The run's metrics, or how it stopped."""
     try:
         return metrics.summarize(exoctl.simulate(sc))
     except (exoctl.DivergenceError, exoctl.JointLimitError) as exc:
         kind = "diverged" if isinstance(exc, exoctl.DivergenceError) else "joint limit"
-        return f"{kind} at t = {exc.t:.3f} s"  # type: ignore[attr-defined]
+        return Stop(exc.t, kind)  # type: ignore[attr-defined]
 
 
 def _cells(sc: Scenario) -> list[str]:
     row = _outcome(sc)
-    if isinstance(row, str):
-        return [row, "", "", ""]
+    if isinstance(row, Stop):
+        return [str(row), "", "", ""]
     return [
         f"{row.hip_rmse:.2e}",
         f"{row.knee_rmse:.2e}",
@@ -139,16 +150,14 @@ def _condition_table(tuned: Mapping[str, Gains] | None) -> None:
             print(f"| {label} | {c.upper()} | " + " | ".join(cells) + " |")
 
 
-def _group(spec: TuneSpec, values: Mapping[str, object]) -> str:
-    """A held-out run's structured condition (its varied fields), for a row label."""
-    study = spec.study(spec.controllers[0], spec.heldout, None, "label")
-    fields = [
-        f
+def _varied(study: exoctl.Study) -> list[str]:
+    """The fields of the study's structured factors with several levels: a row's cell."""
+    return [
+        field
         for factor in study.factors
         if factor.structured and len(factor.levels) > 1
-        for f in factor.fields
+        for field in factor.fields
     ]
-    return ", ".join(f"{f.split('.')[-1]} {values[f]:g}" for f in fields)
 
 
 def _heldout_table(spec: TuneSpec, tuned: Mapping[str, Gains]) -> None:
@@ -161,20 +170,22 @@ def _heldout_table(spec: TuneSpec, tuned: Mapping[str, Gains]) -> None:
     for c in spec.controllers:
         for name, gains in (("paper", None), ("tuned", tuned[c])):
             study = spec.study(c, spec.heldout, None if gains is None else [gains], "table")
-            groups: dict[str, list[Row | str]] = {}
+            varied = _varied(study)
+            groups: dict[str, list[Row | Stop]] = {}
             for j in range(study.n_runs):
                 values = study.run_values(j)
                 sc = Scenario.from_dict(study.run_doc(values), source="realism_table")
-                groups.setdefault(_group(spec, values), []).append(_outcome(sc))
+                cell = ", ".join(f"{f.split('.')[-1]} {values[f]:g}" for f in varied)
+                groups.setdefault(cell, []).append(_outcome(sc))
             groups["all"] = [o for outs in list(groups.values()) for o in outs]
             for label, outs in groups.items():
                 print(f"| {c.upper()} | {name} | {label} | " + " | ".join(_summary(outs)) + " |")
 
 
-def _summary(outs: list[Row | str]) -> list[str]:
+def _summary(outs: list[Row | Stop]) -> list[str]:
     """Failures, then means over the finished runs (peak torque: the largest)."""
     rows = [o for o in outs if isinstance(o, Row)]
-    stops = sorted(o for o in outs if isinstance(o, str))
+    stops = sorted(o for o in outs if isinstance(o, Stop))
     failed = f"{len(stops)}/{len(outs)}"
     if stops:
         failed += f" ({stops[0]}{' …' if len(stops) > 1 else ''})"
