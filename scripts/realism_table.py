@@ -100,7 +100,7 @@ def _outcome(sc: Scenario) -> Row | Stop:
         return metrics.summarize(exoctl.simulate(sc))
     except (exoctl.DivergenceError, exoctl.JointLimitError) as exc:
         kind = "diverged" if isinstance(exc, exoctl.DivergenceError) else "joint limit"
-        return Stop(exc.t, kind)  # type: ignore[attr-defined]
+        return Stop(exc.t, kind)
 
 
 def _cells(sc: Scenario) -> list[str]:
