@@ -274,3 +274,27 @@ fn fractional_operators_report_their_configuration() {
     assert!(soe.exponentials() > 0);
     assert!(close(soe.scale(), h.powf(-lambda)));
 }
+
+#[test]
+fn a_job_without_actuator_limits_runs_the_bare_controller() {
+    assert!(ActuatorLimits::NONE.is_none());
+    assert!(!ActuatorLimits::EXOSKELETON.is_none());
+    let reference = common::gait_reference(10, DT);
+    let sc = common::scenario(
+        ControllerConfig::Csmc(CsmcParams::default()),
+        Disturbance::None,
+        reference[0],
+    );
+    // No clamp to ±∞ on the fast path: the job hands the runner the controller itself.
+    let bare = common::job(sc.clone(), Safety::NONE, &reference);
+    assert!(matches!(bare.controller().unwrap(), JobController::Bare(_)));
+    let safety = Safety {
+        actuator: ActuatorLimits::EXOSKELETON,
+        joint_range: None,
+    };
+    let limited = common::job(sc, safety, &reference);
+    assert!(matches!(
+        limited.controller().unwrap(),
+        JobController::Limited(_)
+    ));
+}
