@@ -22,7 +22,6 @@ from __future__ import annotations
 
 import argparse
 import sys
-from collections.abc import Callable
 
 import numpy as np
 
@@ -59,22 +58,6 @@ def late(scenario: exoctl.Scenario, memory: int) -> np.ndarray:
     return np.full(2, np.inf) if v is None else v
 
 
-def first_memory(above: Callable[[int], bool], max_memory: int = 4096) -> int | None:
-    """The shortest L with ``above(L)``, doubling then bisecting (assumes monotone)."""
-    if above(1):
-        return 1
-    hi = 2
-    while not above(hi):
-        if hi >= max_memory:
-            return None
-        hi = min(2 * hi, max_memory)
-    lo = hi // 2
-    while hi - lo > 1:
-        mid = (lo + hi) // 2
-        lo, hi = (lo, mid) if above(mid) else (mid, hi)
-    return hi
-
-
 def predicted_onset(scenario: exoctl.Scenario, joint: int, threshold: float) -> int | None:
     """The shortest L whose describing-function limit cycle exceeds ``threshold``."""
     return analysis.onset_memory(threshold, **loop_params(scenario, joint))
@@ -82,7 +65,7 @@ def predicted_onset(scenario: exoctl.Scenario, joint: int, threshold: float) -> 
 
 def simulated_onset(scenario: exoctl.Scenario, joint: int, threshold: float) -> int | None:
     """The shortest L whose simulated late max error exceeds ``threshold``."""
-    return first_memory(lambda n: bool(late(scenario, n)[joint] > threshold))
+    return analysis.first_memory(lambda n: bool(late(scenario, n)[joint] > threshold), 4096)
 
 
 def fmt(x: float) -> str:

@@ -33,6 +33,7 @@ numpy and scipy only; ``docs/studies.md`` derives it and compares it with the me
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -43,6 +44,7 @@ __all__ = [
     "companion",
     "critical_gain",
     "describing_gain",
+    "first_memory",
     "gl_weights",
     "limit_cycle_amplitude",
     "loop_gain",
@@ -242,10 +244,18 @@ def onset_memory(
         a, _ = limit_cycle_amplitude(memory, c1=c1, c2=c2, lam=lam, beta=beta, dt=dt)
         return a > amplitude
 
+    return first_memory(above, max_memory)
+
+
+def first_memory(above: Callable[[int], bool], max_memory: int) -> int | None:
+    """The shortest ``L`` in ``1..max_memory`` with ``above(L)``, for a monotone predicate;
+    ``None`` if ``above(max_memory)`` is false.
+
+    Doubling first keeps the bisection away from memories far beyond the onset, whose
+    evaluations (a critical gain, a simulation) cost more as ``L`` grows.
+    """
     if above(1):
         return 1
-    # Doubling first keeps the bisection away from memories far beyond the onset, whose
-    # critical gains cost O(L log L) each.
     hi = 2
     while not above(hi):
         if hi >= max_memory:

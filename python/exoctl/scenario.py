@@ -153,6 +153,16 @@ class Params(Mapping[str, ParamValue]):
 # --------------------------------------------------------------------------- legs
 
 
+def _optional_path(name: str, path: Any) -> str | None:
+    """A file path field: None, or a non-empty string (an ``os.PathLike`` is converted)."""
+    if path is None:
+        return None
+    text = os.fspath(path) if isinstance(path, os.PathLike) else path
+    if not isinstance(text, str) or not text:
+        raise config_error(f"{name} must be a non-empty string or None, got {path!r}")
+    return text
+
+
 def _reals(obj: Any, names: Sequence[str], label: str) -> None:
     """Normalise the fields `names` of frozen `obj` to floats (ranges are the core's)."""
     for name in names:
@@ -342,13 +352,7 @@ class ReferenceSpec:
     checks: bool = True
 
     def __post_init__(self) -> None:
-        if self.path is not None:
-            if isinstance(self.path, os.PathLike):
-                object.__setattr__(self, "path", os.fspath(self.path))
-            elif not isinstance(self.path, str) or not self.path:
-                raise config_error(
-                    f"ReferenceSpec.path must be a non-empty string or None, got {self.path!r}"
-                )
+        object.__setattr__(self, "path", _optional_path("ReferenceSpec.path", self.path))
         object.__setattr__(
             self,
             "harmonics",
@@ -450,13 +454,7 @@ class ModelSpec:
     muscles: bool = True
 
     def __post_init__(self) -> None:
-        if self.path is not None:
-            if isinstance(self.path, os.PathLike):
-                object.__setattr__(self, "path", os.fspath(self.path))
-            elif not isinstance(self.path, str) or not self.path:
-                raise config_error(
-                    f"ModelSpec.path must be a non-empty string or None, got {self.path!r}"
-                )
+        object.__setattr__(self, "path", _optional_path("ModelSpec.path", self.path))
         v.choice("ModelSpec.side", self.side, SIDES)
         for name in ("hip", "knee"):
             value = getattr(self, name)
@@ -517,13 +515,7 @@ class DisturbanceSpec:
     def __post_init__(self) -> None:
         v.choice("DisturbanceSpec.kind", self.kind, DISTURBANCES)
         _reals(self, ("amplitude", "frequency"), "DisturbanceSpec")
-        if self.path is not None:
-            if isinstance(self.path, os.PathLike):
-                object.__setattr__(self, "path", os.fspath(self.path))
-            elif not isinstance(self.path, str) or not self.path:
-                raise config_error(
-                    f"DisturbanceSpec.path must be a non-empty string or None, got {self.path!r}"
-                )
+        object.__setattr__(self, "path", _optional_path("DisturbanceSpec.path", self.path))
         if self.values is not None:
             rows = _table_rows(self.values, "DisturbanceSpec.values")
             object.__setattr__(self, "values", rows)

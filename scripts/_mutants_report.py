@@ -1,0 +1,54 @@
+"""Summarises cargo-mutants runs and checks every survivor against docs/testing.md.
+
+Usage: ``python3 scripts/_mutants_report.py OUT_DIR [OUT_DIR ...] DOCS_FILE`` (called by
+``scripts/mutants.sh``). A survivor is accepted when its description, with the line and
+column numbers removed (they move with every edit), appears in DOCS_FILE's table of
+equivalent mutants. Exits 1 while any survivor is neither caught nor listed.
+"""
+
+from __future__ import annotations
+
+import re
+import sys
+from pathlib import Path
+
+KINDS = ("caught", "missed", "timeout", "unviable")
+POSITION = re.compile(r":\d+:\d+:")
+
+
+def normalise(line: str) -> str:
+    """``file:12:5: replace x with y`` -> ``file: replace x with y``."""
+    return POSITION.sub(":", line.strip(), count=1)
+
+
+def main(argv: list[str]) -> int:
+    *outs, docs = argv
+    listed = Path(docs).read_text(encoding="utf-8")
+    unexplained: list[str] = []
+    for out in outs:
+        base = Path(out) / "mutants.out"
+        if not base.is_dir():
+            print(f"{out}: no results (cargo-mutants did not run)")
+            return 1
+        counts = {}
+        for kind in KINDS:
+            path = base / f"{kind}.txt"
+            lines = path.read_text(encoding="utf-8").splitlines() if path.exists() else []
+            counts[kind] = len(lines)
+            # A timeout fails the suite (the mutant made a test hang), so it counts as caught.
+            if kind == "missed":
+                unexplained += [m for m in map(normalise, lines) if f"`{m}`" not in listed]
+        caught = counts["caught"] + counts["timeout"]
+        viable = caught + counts["missed"]
+        print(
+            f"{out}: {caught} of {viable} viable mutants caught"
+            f" ({counts['timeout']} of them by a timeout; {counts['missed']} missed,"
+            f" {counts['unviable']} unviable)"
+        )
+    for m in unexplained:
+        print(f"not caught and not listed in {docs}: {m}")
+    return 1 if unexplained else 0
+
+
+if __name__ == "__main__":
+    sys.exit(main(sys.argv[1:]))

@@ -1,0 +1,31 @@
+#!/usr/bin/env bash
+# Mutation testing of exo-core's control, fractional, discrete, math and limits modules
+# (the scope is in .cargo/mutants.toml). Not run in CI: about 30 minutes on 2 idle cores.
+#
+#   bash scripts/mutants.sh            # both passes, results in target/mutants{,-no-std}/
+#   bash scripts/mutants.sh --list     # extra arguments go to both cargo-mutants runs
+#
+# Pass 1 tests the std build. Pass 2 mutates math.rs again with the std feature off, so the
+# libm backend that firmware builds use is mutated and tested too. Every mutant that
+# survives must be caught by a new test or listed in docs/testing.md as equivalent, with a
+# one-line reason; the script exits non-zero while any survivor is not listed there.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+
+version=27.1.0
+if ! cargo mutants --version 2>/dev/null | grep -q "$version"; then
+    cargo install --locked "cargo-mutants@$version"
+fi
+
+status=0
+cargo mutants --no-shuffle --output target/mutants "$@" || status=$?
+cargo mutants --no-shuffle --no-default-features --file crates/exo-core/src/math.rs \
+    --output target/mutants-no-std "$@" || status=$?
+
+# cargo-mutants exits 2 when mutants were missed, 0 when all were caught.
+python3 scripts/_mutants_report.py target/mutants target/mutants-no-std docs/testing.md
+exit_report=$?
+if [ "$status" -ne 0 ] && [ "$status" -ne 2 ]; then
+    exit "$status"
+fi
+exit "$exit_report"
