@@ -209,10 +209,15 @@ fn beta_must_be_a_ratio_of_odd_integers_below_one() {
         1.0 / 3.0
     );
     for (q, p) in [(3, 3), (5, 3), (2, 5), (3, 4), (0, 5)] {
-        assert!(
-            AfoftsmcParams::beta_from_odd_ratio(q, p).is_err(),
-            "{q}/{p} accepted"
-        );
+        // The message reports the ratio that was refused.
+        match AfoftsmcParams::beta_from_odd_ratio(q, p) {
+            Err(Error::InvalidParam {
+                name: "beta",
+                value,
+                ..
+            }) => assert_eq!(value, f64::from(q) / f64::from(p), "{q}/{p}"),
+            other => panic!("{q}/{p} gave {other:?}"),
+        }
     }
 }
 
