@@ -236,6 +236,24 @@ def test_bad_configurations_are_refused() -> None:
     assert env.episodes[0].scenario.controller == "ftsmc"
 
 
+def test_sensors_and_delay_are_refused_friction_is_kept() -> None:
+    # The agent sees the exact state and drives ideal motors: a realistic scenario's
+    # encoders or delay would be silently ignored, so they are refused.
+    from exoctl.scenario import REALISTIC_JOINTS, ActuationSpec, SensingSpec
+
+    for part in (
+        {"sensing": SensingSpec(counts=(4096, 4096))},
+        {"actuation": ActuationSpec(delay=1)},
+    ):
+        with pytest.raises(exoctl.ConfigError, match="ideal sensing and actuation"):
+            envs.GaitTrackingEnv(PAPER.replace(**part))
+    with pytest.raises(exoctl.ConfigError, match="ideal sensing and actuation"):
+        envs.GaitTrackingEnv(exoctl.Scenario.realistic())
+    env = envs.GaitTrackingEnv(PAPER.replace(joints=REALISTIC_JOINTS))
+    obs, _ = env.reset(seed=0)
+    assert np.all(np.isfinite(obs))
+
+
 def test_bench_script_runs() -> None:
     # The numbers of BENCHMARKS.md come from this script; here only that it runs and
     # prints every row (speed is never asserted in tests).
