@@ -35,6 +35,7 @@ import os
 import statistics
 import tempfile
 import time
+import timeit
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any
@@ -43,7 +44,7 @@ import exoctl
 from exoctl import _core
 from exoctl.scenario import Scenario
 from exoctl.simulation import job_for
-from exoctl.study.spec import Study
+from exoctl.study.spec import Study, scenario_hash
 
 # The benchmark cluster lives on 127.0.0.1; Ray keeps loopback addresses with this switch,
 # read when ray is imported (see docs/studies.md, "Backends").
@@ -91,6 +92,29 @@ def single_run_ms(scenario: exoctl.Scenario, calls: int) -> float:
         exoctl.simulate(scenario)
         walls.append(time.perf_counter() - start)
     return 1e3 * statistics.median(walls)
+
+
+def best_of(call: Callable[[], object], number: int, repeat: int) -> float:
+    """Best mean seconds per call of `repeat` rounds of `number` calls (``timeit``)."""
+    return min(timeit.repeat(call, number=number, repeat=repeat)) / number
+
+
+def python_layer(study: Study, scenario: exoctl.Scenario) -> dict[str, float]:
+    """Per-run costs of the Python layer, in µs, best of 7 or 15 rounds: a run's scenario
+    document parsed (``Scenario.from_dict``), its content hash, and one run through
+    ``exoctl.simulate`` beside the core's own ``_core.simulate`` of the prebuilt job."""
+    docs = [study.run_doc(study.run_values(j)) for j in range(min(64, study.n_runs))]
+    job = job_for(scenario)
+    exoctl.simulate(scenario)  # the reference cached, as in any repeated use
+    n = len(docs)
+    return {
+        "Scenario.from_dict": 1e6
+        * best_of(lambda: [Scenario.from_dict(d) for d in docs], 5, 7)
+        / n,
+        "scenario_hash": 1e6 * best_of(lambda: [scenario_hash(d) for d in docs], 5, 7) / n,
+        "_core.simulate(job)": 1e6 * best_of(lambda: _core.simulate(job), 10, 15),
+        "exoctl.simulate(scenario)": 1e6 * best_of(lambda: exoctl.simulate(scenario), 10, 15),
+    }
 
 
 def timed_study(study: Study, **kwargs: object) -> float:
@@ -146,10 +170,18 @@ def main(argv: list[str] | None = None) -> int:
             )
     # Rounds alternate the paths, so that a change of machine load hits them alike.
     times: dict[str, list[float]] = {name: [] for name in paths}
+    # CPU seconds of this process (every thread; the core's batch threads included): what
+    # a path costs even when a shared machine takes CPUs away for a while, which moves
+    # wall-clock rates by tens of percent between rounds. Not for Ray, whose runs are in
+    # its worker processes.
+    cpu: dict[str, list[float]] = {name: [] for name in paths if "ray" not in name}
     try:
         for _ in range(args.rounds):
             for name, run in paths.items():
+                before = time.process_time()
                 times[name].append(run())
+                if name in cpu:
+                    cpu[name].append(time.process_time() - before)
     finally:
         if cluster is not None:
             if ray.is_initialized():
@@ -157,14 +189,23 @@ def main(argv: list[str] | None = None) -> int:
             cluster.shutdown()
     rates = {name: args.runs / statistics.median(t) for name, t in times.items()}
     single = single_run_ms(scenarios[0], args.single)
+    layer = python_layer(study, scenarios[0])
     ratios = {
         "core metrics / core traces": rates["core metrics"] / rates["core traces"],
         "study local / core metrics": rates["study local"] / rates["core metrics"],
     }
     if "study ray (2 nodes)" in rates:
         ratios["study ray / study local"] = rates["study ray (2 nodes)"] / rates["study local"]
+    cpu_ms = {name: 1e3 * statistics.median(c) / args.runs for name, c in cpu.items()}
+    ratios["CPU: core metrics / study local"] = cpu_ms["core metrics"] / cpu_ms["study local"]
     if args.json:
-        doc = {"runs_per_second": rates, "ratios": ratios, "simulate_ms": single}
+        doc = {
+            "runs_per_second": rates,
+            "cpu_ms_per_run": cpu_ms,
+            "ratios": ratios,
+            "simulate_ms": single,
+            "python_layer_us": layer,
+        }
         print(json.dumps(doc, indent=2))
         return 0
     print(
@@ -173,10 +214,13 @@ def main(argv: list[str] | None = None) -> int:
         f"interleaved rounds, load average {os.getloadavg()[0]:.1f}"
     )
     for name, rate in rates.items():
-        print(f"{name:<22} {rate:8.0f} runs/s")
+        cost = f"   {cpu_ms[name]:6.3f} CPU ms/run" if name in cpu_ms else ""
+        print(f"{name:<22} {rate:8.0f} runs/s{cost}")
     for name, ratio in ratios.items():
-        print(f"{name:<28} {ratio:6.1%}")
+        print(f"{name:<32} {ratio:6.1%}")
     print(f"exoctl.simulate, one run   {single:6.2f} ms (median of {args.single})")
+    for name, us in layer.items():
+        print(f"{name:<28} {us:8.1f} µs per run (best of rounds)")
     return 0
 
 

@@ -34,8 +34,22 @@ def test_bench_study_reports_every_path_and_ratio() -> None:
     doc_paths = {"core traces", "core metrics", "simulate_batch", "study local"}
     assert set(doc["runs_per_second"]) == doc_paths
     assert all(v > 0 for v in doc["runs_per_second"].values())
-    assert set(doc["ratios"]) == {"core metrics / core traces", "study local / core metrics"}
+    assert set(doc["ratios"]) == {
+        "core metrics / core traces",
+        "study local / core metrics",
+        "CPU: core metrics / study local",
+    }
+    assert set(doc["cpu_ms_per_run"]) == doc_paths
+    assert all(v > 0 for v in doc["cpu_ms_per_run"].values())
     assert doc["simulate_ms"] > 0
+    layer = doc["python_layer_us"]
+    assert set(layer) == {
+        "Scenario.from_dict",
+        "scenario_hash",
+        "_core.simulate(job)",
+        "exoctl.simulate(scenario)",
+    }
+    assert all(v > 0 for v in layer.values())
 
 
 def test_bench_study_memory_reports_the_peak_of_a_child() -> None:
