@@ -303,3 +303,34 @@ fn a_job_without_actuator_limits_runs_the_bare_controller() {
         JobController::Limited(_)
     ));
 }
+
+/// Any number of non-finite components is refused, and the first is named: an even count
+/// must not cancel out in the one-pass check.
+#[test]
+fn every_count_of_non_finite_components_is_refused() {
+    let finite = State::from_array([0.1, -0.3, 0.0, 0.0]);
+    for cfg in common::paper_controllers() {
+        let mut c = cfg.build(LegParams::paper_subject(), DT).unwrap();
+        for bad in 1..=4 {
+            let mut v = [0.1, -0.3, 0.0, 0.0];
+            for (i, x) in v.iter_mut().enumerate().take(bad) {
+                *x = if i % 2 == 0 { f64::NAN } else { f64::INFINITY };
+            }
+            let x = State::from_array(v);
+            for (x, r, n, input) in [
+                (x, finite, finite, "x"),
+                (finite, x, finite, "x_ref"),
+                (finite, finite, x, "x_ref_next"),
+            ] {
+                assert!(
+                    matches!(
+                        c.try_step(&x, &r, &n),
+                        Err(Error::NonFiniteInput { input: i, component: 0, .. }) if i == input
+                    ),
+                    "{} with {bad} bad components of {input}",
+                    cfg.name()
+                );
+            }
+        }
+    }
+}
