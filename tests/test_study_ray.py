@@ -86,6 +86,26 @@ def test_ray_two_node_table_equals_local(cluster: Any, tmp_path: Path) -> None:
     assert _bytes(on_ray.table) == _bytes(local.table)
 
 
+def test_opensim_study_runs_in_parallel_on_both_nodes(cluster: Any, tmp_path: Path) -> None:
+    # A Python plant's runs go through _core.summarize in each worker process, one model
+    # per process; the table is the local backend's.
+    if os.environ.get("EXOCTL_REQUIRE_OPENSIM"):
+        import opensim  # noqa: F401
+    else:
+        pytest.importorskip("opensim")
+    path = tmp_path / "osim.toml"
+    text = textwrap.dedent(STUDY).replace("samples = 20", "samples = 2")
+    text = text.replace("chunk_size = 5", "chunk_size = 1").replace("grid = [1.0]", "grid = [0.05]")
+    text += '[[factors]]\nfield = "plant"\nchoice = ["opensim-leg"]\n'
+    path.write_text(text, encoding="utf-8")
+    on_ray = exoctl.run_study(path, tmp_path / "ray", backend="ray", address=cluster.address)
+    assert on_ray.computed == 4
+    assert len(on_ray.nodes) == 2, on_ray.nodes
+    assert set(on_ray.table.column("outcome").to_pylist()) == {"ok"}
+    local = exoctl.run_study(path, tmp_path / "local")
+    assert _bytes(on_ray.table) == _bytes(local.table)
+
+
 def test_ray_without_address_starts_and_stops_its_own_local_ray(tmp_path: Path) -> None:
     path = tmp_path / "s.toml"
     text = textwrap.dedent(STUDY).replace("samples = 20", "samples = 2")
