@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
 # Mutation testing of exo-core's control, fractional, discrete, math and limits modules
-# (the scope is in .cargo/mutants.toml). Not run in CI: about 30 minutes on 2 idle cores.
+# (the scope is in .cargo/mutants.toml). Not run in CI: about 1000 mutants, each a rebuild
+# and a test run, so hours on a shared 2-core machine (docs/testing.md has the results).
 #
 #   bash scripts/mutants.sh            # both passes, results in target/mutants{,-no-std}/
 #   bash scripts/mutants.sh --list     # extra arguments go to both cargo-mutants runs
