@@ -55,3 +55,33 @@ def test_sweep_memory_rule_picks_the_default() -> None:
     out = _run("sweep_memory.py", "--plant", "continuous")
     default = exoctl.controller_defaults("afoftsmc")["memory"]
     assert f"rule (longest L within 10x the L=1 floor): L = {default}" in out
+
+
+def test_mutants_report_fails_on_an_unlisted_survivor(tmp_path) -> None:
+    out = tmp_path / "run" / "mutants.out"
+    out.mkdir(parents=True)
+    survivor = (
+        "crates/exo-core/src/limits.rs:64:9: replace ActuatorLimits::is_none -> bool with false"
+    )
+    (out / "caught.txt").write_text("a.rs:1:1: replace x with y\n", encoding="utf-8")
+    (out / "timeout.txt").write_text("a.rs:2:1: replace x with z\n", encoding="utf-8")
+    (out / "missed.txt").write_text(survivor + "\n", encoding="utf-8")
+    docs = tmp_path / "testing.md"
+    docs.write_text("| mutant | why |\n", encoding="utf-8")
+
+    def report() -> subprocess.CompletedProcess[str]:
+        return subprocess.run(
+            [sys.executable, str(SCRIPTS / "_mutants_report.py"), str(out.parent), str(docs)],
+            capture_output=True,
+            text=True,
+        )
+
+    proc = report()
+    assert proc.returncode == 1
+    assert (
+        "2 of 3 viable mutants caught (1 of them by a timeout; 1 missed, 0 unviable)" in proc.stdout
+    )
+    # Listed without its line and column (they move with every edit): accepted.
+    listed = "crates/exo-core/src/limits.rs: replace ActuatorLimits::is_none -> bool with false"
+    docs.write_text(f"| `{listed}` | equivalent because ... |\n", encoding="utf-8")
+    assert report().returncode == 0
