@@ -334,3 +334,22 @@ fn every_count_of_non_finite_components_is_refused() {
         }
     }
 }
+
+/// `ControllerConfig::validate` (what the bindings check before building) accepts the
+/// defaults and refuses an order whose `T^(-λ)` overflows although its GL weights are
+/// finite: λ = 120 at T = 1 ms gives 10^360.
+#[test]
+fn config_validate_refuses_an_overflowing_fractional_scale() {
+    for cfg in common::paper_controllers() {
+        assert_eq!(cfg.validate(DT), Ok(()), "{}", cfg.name());
+    }
+    let p = AfoftsmcParams {
+        lambda: 120.0,
+        ..AfoftsmcParams::default()
+    };
+    assert!(exo_core::fractional::check_weights(p.lambda, p.memory).is_ok());
+    assert!(matches!(
+        ControllerConfig::Afoftsmc(p).validate(DT),
+        Err(Error::InvalidParam { name: "lambda", .. })
+    ));
+}
