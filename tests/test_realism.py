@@ -128,6 +128,15 @@ def test_table_disturbance_from_array_csv_and_function(tmp_path: Path) -> None:
     assert np.array_equal(res.disturbance[0, :3], [1.0, 1.0, 1.0])
 
 
+def test_a_motor_of_tiny_bandwidth_is_not_an_ideal_one() -> None:
+    # 1 - exp(-2 pi f T) rounded to 0 below 2 pi f T ~ 1e-16: the mean torque over a period
+    # was then the command itself, as with ideal motors.
+    paper = _short(Scenario.paper())
+    slow = exoctl.simulate(paper.replace(actuation=ActuationSpec(bandwidth=1e-300)))
+    assert np.abs(slow.tau).max() < 1e-9
+    assert np.abs(exoctl.simulate(paper).tau).max() > 100.0
+
+
 def test_friction_is_refused_on_a_python_plant() -> None:
     class Still:
         def reset(self, x0: object) -> None:

@@ -20,7 +20,7 @@ use nalgebra::Vector2;
 use crate::control::{ControlOutput, Controller};
 use crate::error::{Error, check};
 use crate::leg::State;
-use crate::math::exp;
+use crate::math::{exp, exp_m1};
 use crate::sensing::Sensor;
 
 /// The longest computation delay accepted, samples (1 s at 1 kHz).
@@ -98,8 +98,9 @@ impl Actuator {
         let (decay, mean) = match spec.bandwidth {
             Some(b) => {
                 let wt = 2.0 * core::f64::consts::PI * b * dt;
-                let e = exp(-wt);
-                (e, (1.0 - e) / wt)
+                // 1 − e^{−wt} as −expm1(−wt): for wt below about 1e-16 the subtraction
+                // gives 0, and a motor of any small bandwidth would act as an ideal one.
+                (exp(-wt), -exp_m1(-wt) / wt)
             }
             None => (0.0, 0.0),
         };
@@ -254,5 +255,19 @@ mod tests {
             .validate()
             .is_err()
         );
+    }
+
+    #[test]
+    fn a_motor_of_tiny_bandwidth_barely_moves() {
+        // 2π f T of 6e-18 (f = 1e-15 Hz) and of a subnormal: 1 − e^{−2π f T} rounds to 0.
+        for b in [1e-15, 1e-300] {
+            let spec = ActuationSpec {
+                delay: 0,
+                bandwidth: Some(b),
+            };
+            let mut a = Actuator::new(spec, 1e-3).unwrap();
+            let applied = a.apply(&Vector2::new(100.0, -100.0));
+            assert!(applied.x.abs() < 1e-9 && applied.y.abs() < 1e-9, "{b}: {applied}");
+        }
     }
 }
