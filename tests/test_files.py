@@ -9,6 +9,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+import exoctl
 from conftest import PACKAGE_CSV
 from exoctl import ConfigError, Scenario, _io, reference
 from exoctl._validate import QUOTE_LIMIT, shown
@@ -36,6 +37,30 @@ def test_only_regular_files_are_read(tmp_path: Path, kind: str, loader: str) -> 
     load = reference.load_csv if loader == "reference" else Scenario.load
     with pytest.raises(ConfigError, match=f"^{path}: {expected[kind]}.*not a regular file"):
         load(path)
+
+
+@pytest.mark.parametrize("kind", ["directory", "fifo"])
+def test_a_write_never_replaces_what_is_not_a_regular_file(tmp_path: Path, kind: str) -> None:
+    # The rename onto the target deleted whatever was there: as root, Result.to_sto
+    # ("/dev/full") replaced the device with a file; a directory gave an error that named
+    # the temporary file.
+    path = tmp_path / "out.sto"
+    if kind == "directory":
+        path.mkdir()
+    else:
+        os.mkfifo(path)
+    res = exoctl.simulate(Scenario.paper().replace(duration=0.01))
+    expected = {"directory": "a directory", "fifo": "a FIFO"}[kind]
+    with pytest.raises(ConfigError, match=f"^{path}: {expected}, not a regular file"):
+        res.to_sto(path)
+    with pytest.raises(ConfigError, match="not a regular file"):
+        Scenario.paper().save(path)
+    assert path.is_dir() if kind == "directory" else path.is_fifo()
+    assert [p.name for p in tmp_path.iterdir()] == ["out.sto"]  # no temporary file left
+    link = tmp_path / "link.sto"
+    link.symlink_to(tmp_path / "elsewhere.sto")
+    res.to_sto(link)  # a symlink is replaced, as before
+    assert link.is_file() and not link.is_symlink()
 
 
 def test_size_cap(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:

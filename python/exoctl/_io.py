@@ -242,7 +242,8 @@ def atomic_writer(path: Path, *, binary: bool = False) -> Iterator[IO[Any]]:
     Parameters
     ----------
     path : Path
-        Destination file. Its directory must exist.
+        Destination file. Its directory must exist; an existing `path` must be a regular
+        file (or a symlink, which is replaced), else ConfigError.
     binary : bool
         Open in binary mode instead of UTF-8 text mode.
 
@@ -253,6 +254,12 @@ def atomic_writer(path: Path, *, binary: bool = False) -> Iterator[IO[Any]]:
         `path` is left untouched.
     """
     path = Path(path)
+    # The rename would replace whatever is at `path`: as root, a device such as /dev/null
+    # would be deleted, and a directory gives an error naming the temporary file.
+    with contextlib.suppress(FileNotFoundError):
+        mode = os.lstat(path).st_mode
+        if not (stat.S_ISREG(mode) or stat.S_ISLNK(mode)):
+            raise config_error(f"{path}: {_kind(mode)}, not a regular file; name a file to write")
     fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
     try:
         if binary:
