@@ -128,6 +128,64 @@ def test_table_disturbance_from_array_csv_and_function(tmp_path: Path) -> None:
     assert np.array_equal(res.disturbance[0, :3], [1.0, 1.0, 1.0])
 
 
+@pytest.mark.parametrize(
+    ("samples", "kind"),
+    [
+        # The cast to float dropped the imaginary part with only a warning.
+        (np.full((10, 2), 1 + 2j), "complex"),
+        (np.ones((10, 2), dtype=bool), "boolean"),
+        ([["a", "b"]] * 10, "string"),  # was a bare ValueError
+        ([[None, None]] * 10, "object"),  # was a table of NaN
+    ],
+)
+def test_table_samples_must_be_real_numbers(samples: object, kind: str) -> None:
+    with pytest.raises(ConfigError, match=f"rows of 2 real numbers, got {kind} values"):
+        DisturbanceSpec.from_array(samples)
+    with pytest.raises(ConfigError, match=f"got {kind} values"):
+        DisturbanceSpec(kind="table", amplitude=0.0, values=samples)
+
+
+@pytest.mark.parametrize(
+    ("text", "message"),
+    [
+        ("hip,knee\n", "no rows after the header line"),
+        ("hip,knee\n1,2,3\n", "line 2: expected 2 values (hip, knee), got 3"),
+        ("hip,knee\n1,2\n\n3,x\n", "line 4: knee is not a number: 'x'"),
+        ("hip,knee\n1,2\nnan,0\n", "line 3: torque is not finite"),
+        ("hip,knee\n1e999,0\n", "line 2: torque is not finite"),
+        (b"hip,knee\n1,\xe9\n", "line 2: not UTF-8 text"),
+    ],
+)
+def test_table_csv_errors_name_the_file_and_line(
+    tmp_path: Path, text: str | bytes, message: str
+) -> None:
+    path = tmp_path / "push.csv"
+    if isinstance(text, bytes):
+        path.write_bytes(text)
+    else:
+        path.write_text(text)
+    spec = DisturbanceSpec(kind="table", amplitude=0.0, path=str(path))
+    with pytest.raises(
+        ConfigError, match=f"^{path}: " + message.replace("(", r"\(").replace(")", r"\)")
+    ):
+        spec.samples()
+
+
+@pytest.mark.parametrize("kind", ["directory", "dev-zero-symlink"])
+def test_a_table_csv_must_be_a_regular_file(tmp_path: Path, kind: str) -> None:
+    # np.loadtxt read /dev/zero for ever, and a directory was an IsADirectoryError.
+    path = tmp_path / "push.csv"
+    if kind == "directory":
+        path.mkdir()
+    else:
+        path.symlink_to("/dev/zero")
+    sc = _short(Scenario.paper()).replace(
+        disturbance=DisturbanceSpec(kind="table", amplitude=0.0, path=str(path))
+    )
+    with pytest.raises(ConfigError, match="not a regular file"):
+        exoctl.simulate(sc)
+
+
 def test_a_motor_of_tiny_bandwidth_is_not_an_ideal_one() -> None:
     # 1 - exp(-2 pi f T) rounded to 0 below 2 pi f T ~ 1e-16: the mean torque over a period
     # was then the command itself, as with ideal motors.

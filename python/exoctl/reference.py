@@ -68,6 +68,7 @@ __all__ = [
     "load_bundled",
     "load_csv",
     "load_mot",
+    "load_torque_table",
 ]
 
 #: Harmonics of the default reference fit, chosen with ``scripts/fit_reference.py``: the
@@ -327,6 +328,51 @@ def load_csv(
     """
     path = Path(path)
     return _parse_csv(read_text(path), str(path), units=units, columns=columns)
+
+
+def load_torque_table(path: str | Path) -> NDArray[np.float64]:
+    """Load a torque table: a header line, then one ``hip,knee`` row (N·m) per step.
+
+    The file rules are those of a reference file (:func:`exoctl._io.read_text`), and a
+    message names the file and the line.
+
+    Parameters
+    ----------
+    path : str or Path
+        The CSV file.
+
+    Returns
+    -------
+    ndarray, shape (2, N)
+
+    Raises
+    ------
+    ConfigError
+        If the file is not a regular UTF-8 file, has no rows, a row has not 2 values, or
+        a value is not a finite number.
+    OSError
+        If the file cannot be read.
+    """
+    source = str(path)
+    reader = csv.reader(io.StringIO(read_text(Path(path))))
+    rows: list[tuple[float, float]] = []
+    try:
+        next(reader, None)  # the header: any names
+        for row in reader:
+            if not row or all(not c.strip() for c in row):
+                continue
+            where = f"{source}: line {reader.line_num}"
+            if len(row) != 2:
+                raise config_error(f"{where}: expected 2 values (hip, knee), got {len(row)}")
+            hip, knee = _number(row[0], "hip", where), _number(row[1], "knee", where)
+            if not (math.isfinite(hip) and math.isfinite(knee)):
+                raise config_error(f"{where}: torque is not finite")
+            rows.append((hip, knee))
+    except csv.Error as exc:
+        raise config_error(f"{source}: line {reader.line_num}: {exc}") from None
+    if not rows:
+        raise config_error(f"{source}: no rows after the header line: a table needs one per step")
+    return np.ascontiguousarray(np.array(rows, dtype=np.float64).T)
 
 
 def load_bundled() -> GaitSamples:

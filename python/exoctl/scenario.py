@@ -55,6 +55,7 @@ from exoctl.reference import (
     check_options,
     fit_cycle_report,
     load,
+    load_torque_table,
 )
 
 __all__ = [
@@ -552,7 +553,7 @@ class DisturbanceSpec:
         -------
         DisturbanceSpec
         """
-        a = np.asarray(samples, dtype=np.float64)
+        a = _real_array(samples, "DisturbanceSpec.values")
         if a.ndim == 2 and a.shape[0] == 2 and a.shape[1] != 2:
             a = a.T
         return cls(kind="table", amplitude=0.0, values=_table_rows(a, "DisturbanceSpec.values"))
@@ -578,6 +579,11 @@ class DisturbanceSpec:
         -------
         DisturbanceSpec
         """
+        if not callable(function):
+            raise config_error(
+                f"DisturbanceSpec.from_function needs a callable f(t) -> (hip, knee), got "
+                f"{v.shown(function)} ({type(function).__name__})"
+            )
         n = _core.steps_for(dt, duration)
         return cls.from_array([function(k * dt) for k in range(n)])
 
@@ -591,7 +597,7 @@ class DisturbanceSpec:
         Raises
         ------
         ConfigError
-            If the CSV file is malformed.
+            If the CSV file is malformed (see :func:`exoctl.reference.load_torque_table`).
         OSError
             If it cannot be read.
         """
@@ -600,24 +606,25 @@ class DisturbanceSpec:
         if self.values is not None:
             return np.ascontiguousarray(np.asarray(self.values, dtype=np.float64).T)
         assert self.path is not None
-        try:
-            a = np.loadtxt(self.path, delimiter=",", skiprows=1, ndmin=2, dtype=np.float64)
-        except ValueError as exc:
-            raise config_error(f"DisturbanceSpec.path {self.path!r}: {exc}") from None
-        if a.shape[1] != 2 or a.shape[0] == 0:
-            raise config_error(
-                f"DisturbanceSpec.path {self.path!r}: expected a header line and rows of "
-                f"2 columns (hip, knee), got shape {a.shape}"
-            )
-        return np.ascontiguousarray(a.T)
+        return load_torque_table(self.path)
+
+
+def _real_array(values: Any, name: str) -> NDArray[np.float64]:
+    """`values` as a float array; bools, complex numbers, strings and objects are refused
+    (a cast to float would drop an imaginary part or turn None into NaN)."""
+    try:
+        a = np.asarray(values)
+    except (TypeError, ValueError):
+        raise config_error(f"{name} must be rows of 2 real numbers") from None
+    if a.dtype.kind not in "iuf":
+        kind = {"b": "boolean", "c": "complex", "U": "string", "S": "bytes"}.get(a.dtype.kind)
+        raise config_error(f"{name} must be rows of 2 real numbers, got {kind or 'object'} values")
+    return a.astype(np.float64)
 
 
 def _table_rows(values: Any, name: str) -> tuple[tuple[float, float], ...]:
     """Rows ``(hip, knee)`` of floats from an (N, 2) array-like (finiteness: the core's)."""
-    try:
-        a = np.asarray(values, dtype=np.float64)
-    except (TypeError, ValueError):
-        raise config_error(f"{name} must be rows of 2 real numbers") from None
+    a = _real_array(values, name)
     if a.ndim != 2 or a.shape[1] != 2 or a.shape[0] == 0:
         raise config_error(f"{name} must have shape (N, 2) with N >= 1, got {a.shape}")
     return tuple((float(h), float(k)) for h, k in a)
