@@ -212,6 +212,30 @@ def test_vector_env_checks_its_inputs() -> None:
         vec.reset(seed=[1, 2, 3])
 
 
+def test_vector_env_takes_numpy_seeds_and_refuses_junk_as_config_errors() -> None:
+    vec = envs.GaitTrackingVectorEnv(2, PAPER.replace(duration=0.01), start_times=[0.0, 0.3])
+    # A NumPy integer is an int to Gymnasium's users (it was a TypeError: not iterable).
+    obs, info = vec.reset(seed=np.int64(7))
+    again, info_again = vec.reset(seed=7)
+    assert np.array_equal(obs, again) and np.array_equal(info["episode"], info_again["episode"])
+    vec.reset(seed=np.array([7, 8]))
+    with pytest.raises(exoctl.ConfigError, match=r"options\['episode'\] must be an episode"):
+        vec.reset(options={"episode": [0]})  # was an IndexError
+    with pytest.raises(exoctl.ConfigError, match="options must be a dict"):
+        vec.reset(options=[0])  # was an AttributeError
+    with pytest.raises(exoctl.ConfigError, match="seed must be an int"):
+        vec.reset(seed="abc")
+    # A cast to float dropped the imaginary part silently, and a string was a ValueError.
+    for junk in (np.zeros((2, 2)) + 1j, "x", [[None, None]] * 2):
+        with pytest.raises(exoctl.ConfigError, match="actions must be real numbers"):
+            vec.step(junk)
+    env = envs.GaitTrackingEnv(PAPER.replace(duration=0.01))
+    with pytest.raises(exoctl.ConfigError, match="options must be a dict"):
+        env.reset(options=[0])
+    with pytest.raises(exoctl.ConfigError, match="start_times must be a sequence"):
+        envs.GaitTrackingEnv(PAPER, start_times=0.5)  # type: ignore[arg-type]
+
+
 def test_bad_configurations_are_refused() -> None:
     with pytest.raises(exoctl.ConfigError, match="parameters of 'csmc'"):
         envs.GaitTrackingEnv(

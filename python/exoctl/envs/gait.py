@@ -8,7 +8,7 @@ the core writes into and speaks Gymnasium's API.
 from __future__ import annotations
 
 import numbers
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any, SupportsFloat
 
@@ -153,6 +153,11 @@ class _Core:
                 scenarios = [scenarios]
             starts = (0.0,) if start_times is None else start_times
         scenarios = [_controlled(sc, residual_to) for sc in scenarios]
+        if isinstance(starts, str | bytes) or not isinstance(starts, Sequence | np.ndarray):
+            raise v.config_error(
+                f"start_times must be a sequence of times in s, got {v.shown(starts)} "
+                f"({type(starts).__name__})"
+            )
         starts = tuple(v.real(f"start_times[{i}]", t) for i, t in enumerate(starts))
         if not scenarios or not starts:
             raise v.config_error("an environment needs at least one scenario and one start time")
@@ -188,11 +193,22 @@ class _Core:
         """An episode index drawn uniformly with `rng`."""
         return int(rng.integers(len(self.episodes)))
 
-    def episode_option(self, options: dict[str, Any] | None) -> int | None:
+    def episode_option(self, options: Any) -> int | None:
         """The episode index ``options["episode"]``, checked, or None."""
-        if options is None or options.get("episode") is None:
-            return None
-        return v.integer("options['episode']", options["episode"], minimum=0)
+        episode = _checked_options(options).get("episode")
+        return None if episode is None else v.integer("options['episode']", episode, minimum=0)
+
+
+def _checked_options(options: Any) -> Mapping[str, Any]:
+    """`reset`'s options: None (no options) or a mapping."""
+    if options is None:
+        return {}
+    if not isinstance(options, Mapping):
+        raise v.config_error(
+            f"options must be a dict such as {{'episode': 0}}, got {v.shown(options)} "
+            f"({type(options).__name__})"
+        )
+    return options
 
 
 def _controlled(sc: Scenario, residual_to: str | None) -> Scenario:
@@ -475,15 +491,30 @@ position_weight, velocity_weight, rate_weight, stop_penalty, render_mode
         """
         n = self.num_envs
         if seed is not None:
-            seeds = [seed + i for i in range(n)] if isinstance(seed, int) else list(seed)
+            given: Any = seed
+            one = isinstance(given, numbers.Integral) and not isinstance(given, bool)
+            if one:
+                first = int(given)  # a NumPy integer too: Gymnasium's seeding wants an int
+                seeds: list[Any] = [first + i for i in range(n)]
+            elif isinstance(seed, Sequence | np.ndarray) and not isinstance(seed, str | bytes):
+                seeds = [int(s) if isinstance(s, np.integer) else s for s in seed]
+            else:
+                raise v.config_error(
+                    f"reset() seed must be an int or one per environment, got {v.shown(seed)}"
+                )
             if len(seeds) != n:
                 raise v.config_error(f"reset() got {len(seeds)} seeds for {n} environments")
             self._rngs = [seeding.np_random(s)[0] for s in seeds]
-            if isinstance(seed, int):
-                super().reset(seed=seed)
-        chosen: Any = None if options is None else options.get("episode")
+            if one:
+                super().reset(seed=first)
+        chosen: Any = _checked_options(options).get("episode")
         if chosen is not None and (isinstance(chosen, numbers.Integral) or np.ndim(chosen) == 0):
             chosen = [chosen] * n
+        elif chosen is not None and (isinstance(chosen, str | bytes) or len(chosen) != n):
+            raise v.config_error(
+                f"options['episode'] must be an episode index or {n}, one per environment, "
+                f"got {v.shown(chosen)}"
+            )
         episodes = np.empty(n, dtype=np.int64)
         for i in range(n):
             pick = None if chosen is None else self._core.episode_option({"episode": chosen[i]})
@@ -507,7 +538,16 @@ position_weight, velocity_weight, rate_weight, stop_penalty, render_mode
         -------
         observations, rewards, terminations, truncations, info
         """
-        a = np.ascontiguousarray(actions, dtype=np.float64)
+        try:
+            given = np.asarray(actions)
+        except (TypeError, ValueError):
+            given = np.array(None)
+        # A cast to float would drop an imaginary part, and turn None into NaN.
+        if given.dtype.kind not in "iuf":
+            raise v.config_error(
+                f"actions must be real numbers, shape ({self.num_envs}, 2), got {v.shown(actions)}"
+            )
+        a = np.ascontiguousarray(given, dtype=np.float64)
         if a.shape != (self.num_envs, 2):
             raise v.config_error(f"actions must have shape ({self.num_envs}, 2), got {a.shape}")
         self._batch.step_all(
