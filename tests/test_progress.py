@@ -129,3 +129,19 @@ def test_cli_run_draws_a_bar_unless_quiet(
         assert text == ""
     else:
         assert "500/500" in text and "afoftsmc" in text
+
+
+@pytest.mark.parametrize("progress", [5, "bar", [print]])
+def test_a_progress_that_is_not_callable_is_refused_before_any_work(
+    tmp_path: Path, progress: object
+) -> None:
+    # It would otherwise fail as a bare TypeError at its first call, after a study had
+    # made its output directory.
+    sc = exoctl.Scenario.paper().replace(duration=0.01)
+    message = "progress must be a callable progress(done, total) or None"
+    with pytest.raises(exoctl.ConfigError, match=message.replace("(", r"\(").replace(")", r"\)")):
+        exoctl.simulate(sc, progress=progress)  # type: ignore[arg-type]
+    study = exoctl.Study.from_dict({"base": "paper", "study": {"name": "p"}})
+    with pytest.raises(exoctl.ConfigError, match="progress must be a callable"):
+        exoctl.run_study(study, tmp_path / "out", progress=progress, quiet=True)  # type: ignore[arg-type]
+    assert not (tmp_path / "out").exists()

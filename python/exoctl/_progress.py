@@ -11,8 +11,21 @@ import sys
 from collections.abc import Callable
 from typing import Any
 
+from exoctl._validate import config_error, shown
+
 #: ``progress(done, total)``, as :func:`exoctl.simulate` and :func:`exoctl.run_study` call it.
 Progress = Callable[[int, int], None]
+
+
+def checked(progress: Any) -> Progress | None:
+    """`progress` itself if it is None or callable; else a ConfigError, before any work
+    (it would otherwise fail as a bare TypeError at its first call)."""
+    if progress is None or callable(progress):
+        return progress  # type: ignore[no-any-return]
+    raise config_error(
+        f"progress must be a callable progress(done, total) or None, got {shown(progress)} "
+        f"({type(progress).__name__})"
+    )
 
 
 def bar(

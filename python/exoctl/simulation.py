@@ -21,7 +21,7 @@ from typing import Literal, overload
 import numpy as np
 from numpy.typing import NDArray
 
-from exoctl import _core, _validate, plants
+from exoctl import _core, _progress, _validate, plants
 from exoctl._codec import to_table
 from exoctl.result import SERIES, Result
 from exoctl.scenario import ReferenceSpec, Scenario
@@ -216,6 +216,7 @@ def simulate(
     """
     if not isinstance(scenario, Scenario):
         raise TypeError(f"simulate() needs a Scenario, got {type(scenario).__name__}")
+    progress = _progress.checked(progress)
     job = job_for(scenario)
     if plant is None:
         plant = plants.get(scenario.plant).build(scenario)

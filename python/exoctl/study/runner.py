@@ -355,6 +355,7 @@ def run_study(
     KeyboardInterrupt
         On Ctrl-C; every chunk finished so far is on disk and a rerun resumes.
     """
+    progress = _progress.checked(progress)
     if not isinstance(study, Study):
         study = Study.load(study, samples=samples)
     elif samples is not None:

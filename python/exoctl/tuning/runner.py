@@ -30,7 +30,7 @@ from typing import Any
 
 import numpy as np
 
-from exoctl import __version__
+from exoctl import __version__, _progress
 from exoctl._io import OutputSet, atomic_write
 from exoctl._validate import config_error
 from exoctl.study.runner import run_study
@@ -302,6 +302,7 @@ def tune(
     KeyboardInterrupt
         On Ctrl-C; finished chunks are in the store and a rerun resumes.
     """
+    progress = _progress.checked(progress)
     if not isinstance(spec, TuneSpec):
         spec = TuneSpec.load(spec, trials=trials, seed=seed)
     elif trials is not None or seed is not None:
