@@ -199,6 +199,22 @@ def test_a_failed_candidate_counts_as_worst_end_to_end(tmp_path: Path) -> None:
             "[objective] torque_rate must be one of",
         ),
         ('[tune]\ncontrollers = ["csmc"]\n', "[space] is missing"),
+        # Both would set the hip's c: the report would show a gain the runs did not use.
+        (
+            '[space.csmc]\nc = {low = 1, high = 2}\n"c[0]" = {low = 1, high = 2}\n',
+            "[space.csmc] c[0]: 'c' is tuned as a whole too",
+        ),
+        # Not the internal lower bound of an integer parameter.
+        (
+            "[space.afoftsmc]\nmemory = {low = 1, high = 2.5}\n",
+            "[space.afoftsmc] memory: high must be an integer, got 2.5",
+        ),
+        # A tune that would run for ever (and hold every trial in memory) is refused.
+        (
+            "[tune]\ntrials = 1000000000000\n[space.csmc]\nq_c = {low = 1, high = 2}\n",
+            "[tune] trials = 1,000,000,000,000 on 1 training conditions are "
+            "1,000,000,000,000 runs per controller, more than a study's bound of 10,000,000",
+        ),
     ],
 )
 def test_bad_tune_files_are_config_errors_naming_file_and_field(

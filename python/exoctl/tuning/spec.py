@@ -27,7 +27,7 @@ from typing import Any
 from exoctl._io import read_toml_text
 from exoctl._validate import config_error
 from exoctl.scenario import CONTROLLERS, Scenario
-from exoctl.study.spec import DRAWN_KINDS, Study, apply_path
+from exoctl.study.spec import DRAWN_KINDS, MAX_RUNS, Study, apply_path
 
 __all__ = ["OBJECTIVE_TERMS", "SAMPLERS", "ConditionSet", "Gain", "Objective", "TuneSpec"]
 
@@ -130,8 +130,11 @@ class ConditionSet:
     count: int = 0
 
 
-def _int(value: Any, what: str, minimum: int) -> int:
-    if isinstance(value, bool) or not isinstance(value, int) or value < minimum:
+def _int(value: Any, what: str, minimum: int | None) -> int:
+    if isinstance(value, bool) or not isinstance(value, int):
+        least = "" if minimum is None else f" >= {minimum}"
+        raise ValueError(f"{what} must be an integer{least}, got {value!r}")
+    if minimum is not None and value < minimum:
         raise ValueError(f"{what} must be an integer >= {minimum}, got {value!r}")
     return value
 
@@ -267,6 +270,12 @@ class TuneSpec:
         tuned = {g.field for gains in self.spaces.values() for g in gains}
         self.train = self._conditions(data, "train", self.seed, tuned)
         self.heldout = self._conditions(data, "heldout", self.seed + 1, tuned)
+        runs = self.trials * self.train.count
+        if runs > MAX_RUNS:
+            raise ValueError(
+                f"[tune] trials = {self.trials:,} on {self.train.count} training conditions "
+                f"are {runs:,} runs per controller, more than a study's bound of {MAX_RUNS:,}"
+            )
 
     def _objective(self, table: Mapping[str, Any]) -> Objective:
         _unknown(table, _OBJECTIVE_KEYS, "[objective]")
@@ -316,8 +325,8 @@ class TuneSpec:
                 raise ValueError(f"{at} give low and high")
             integer = isinstance(default, int) and not isinstance(default, bool)
             if integer:
-                low: float = _int(entry["low"], f"{at} low", -(2**62))
-                high: float = _int(entry["high"], f"{at} high", -(2**62))
+                low: float = _int(entry["low"], f"{at} low", None)
+                high: float = _int(entry["high"], f"{at} high", None)
             else:
                 low, high = _real(entry["low"], f"{at} low"), _real(entry["high"], f"{at} high")
             log = entry.get("log", False)
@@ -334,6 +343,16 @@ class TuneSpec:
                 except ValueError as exc:
                     raise ValueError(f"{at} the bound {end!r} is refused: {exc}") from None
             gains.append(gain)
+        # A whole parameter and one of its joints would both set that joint: the last
+        # one applied would win, and the report would show a gain the runs did not use.
+        names = {g.name for g in gains}
+        for g in gains:
+            whole = _GAIN_NAME.match(g.name).group(1)  # type: ignore[union-attr]
+            if whole != g.name and whole in names:
+                raise ValueError(
+                    f"{where} {g.name}: {whole!r} is tuned as a whole too; tune {whole} or "
+                    "its joints, not both"
+                )
         return tuple(gains)
 
     def _conditions(
