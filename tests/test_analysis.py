@@ -134,3 +134,26 @@ def test_docs_quote_the_scripts_tables() -> None:
         assert table in doc, "docs/studies.md is stale: rerun scripts/stability_memory.py"
     onset = next(line for line in tables[2].splitlines() if line.startswith("| either"))
     assert onset in doc
+
+
+@pytest.mark.parametrize(
+    ("call", "message"),
+    [
+        # beta = 1 divided by beta - 1; c2 = 0 and dt = 0 divided by zero.
+        (lambda: analysis.limit_cycle_amplitude(10, **{**PAPER, "beta": 1.0}), "`beta` = 1"),
+        (lambda: analysis.limit_cycle_amplitude(10, **{**PAPER, "c2": 0.0}), "`c2` = 0"),
+        (lambda: analysis.limit_cycle_amplitude(10, **{**PAPER, "dt": 0.0}), "`dt` = 0"),
+        # beta outside (0, 1) gave numbers for a law the controller refuses.
+        (lambda: analysis.limit_cycle_amplitude(10, **{**PAPER, "beta": 1.5}), "`beta` = 1.5"),
+        (lambda: analysis.limit_cycle_amplitude(-1, **PAPER), "`memory` must be a non-negative"),
+        # memory = 1.5 silently used weights up to L = 2.
+        (lambda: analysis.gl_weights(-1.7, 1.5), "`memory` must be a non-negative integer"),
+        (lambda: analysis.gl_weights(-1.7, 10**9), "invalid length of `memory`"),
+        (lambda: analysis.gl_weights(math.nan, 3), "`lambda` = NaN"),
+        (lambda: analysis.onset_memory(1e-3, **PAPER, max_memory=0), "max_memory must be >= 1"),
+        (lambda: analysis.first_memory(lambda n: n > 1, 1.5), "max_memory must be an integer"),  # type: ignore[arg-type]
+    ],
+)
+def test_parameters_are_the_cores_ranges(call: object, message: str) -> None:
+    with pytest.raises(exoctl.ConfigError, match=message.replace("(", r"\(")):
+        call()  # type: ignore[operator]

@@ -39,6 +39,9 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
+from exoctl import _core
+from exoctl import _validate as v
+
 __all__ = [
     "Critical",
     "companion",
@@ -57,13 +60,24 @@ __all__ = [
 FloatArray = NDArray[np.float64]
 
 
+def _check(dt: float | None = None, **params: float) -> None:
+    """AFOFTSMC's parameters (``lambda``, ``beta``, ``memory``, ...) judged by the core,
+    and ``dt > 0``: a ConfigError naming the refused value, before a formula divides by
+    ``beta - 1`` or ``c2`` or allocates a memory of 10⁹ weights."""
+    if dt is not None:
+        _core.steps_for(dt, dt)
+    # At the paper's period: the ranges of these parameters do not depend on it (sigma's
+    # would, and is left at its default).
+    _core.check_controller("afoftsmc", params, 1e-3)
+
+
 def gl_weights(lam: float, memory: int) -> FloatArray:
     """Grünwald-Letnikov weights ``w_0..w_L`` of order ``lam``, as the core computes them.
 
-    ``w_0 = 1``, ``w_j = w_{j-1} (j - 1 - lam) / j``.
+    ``w_0 = 1``, ``w_j = w_{j-1} (j - 1 - lam) / j``; ``memory`` in the core's range
+    (ConfigError otherwise).
     """
-    if memory < 0:
-        raise ValueError(f"memory must be >= 0, got {memory}")
+    _check(**{"lambda": lam, "memory": memory})
     j = np.arange(1, memory + 1, dtype=np.float64)
     return np.concatenate(([1.0], np.cumprod((j - 1.0 - lam) / j)))
 
@@ -135,6 +149,7 @@ def surface_recursion(
     ``e`` is one joint's position error ``e1(0..N-1)`` (history before 0 is zero, as in
     the core), ``r`` the reference term ``q_d(k+1) - q_d(k) - T qd_d(k)``.
     """
+    _check(dt, c1=c1, c2=c2, beta=beta, **{"lambda": lam, "memory": memory})
     e = np.asarray(e, dtype=np.float64)
     phi = np.abs(e) ** beta * np.sign(e)
     frac = np.convolve(phi, gl_weights(lam, memory))[: len(e)]
@@ -216,6 +231,7 @@ def limit_cycle_amplitude(
     smaller than ``A`` grow, larger ones decay. ``(0, nan)`` if the loop is stable at
     every gain.
     """
+    _check(dt, c1=c1, c2=c2, beta=beta, **{"lambda": lam, "memory": memory})
     crit = critical_gain(gl_weights(lam, memory), c1=c1, dt=dt)
     if not math.isfinite(crit.gain):
         return 0.0, math.nan
@@ -240,6 +256,8 @@ def onset_memory(
     the last); ``None`` if even ``max_memory`` stays below ``amplitude``.
     """
 
+    _check(dt, c1=c1, c2=c2, beta=beta, **{"lambda": lam})
+
     def above(memory: int) -> bool:
         a, _ = limit_cycle_amplitude(memory, c1=c1, c2=c2, lam=lam, beta=beta, dt=dt)
         return a > amplitude
@@ -254,6 +272,7 @@ def first_memory(above: Callable[[int], bool], max_memory: int) -> int | None:
     Doubling first keeps the bisection away from memories far beyond the onset, whose
     evaluations (a critical gain, a simulation) cost more as ``L`` grows.
     """
+    max_memory = v.integer("max_memory", max_memory, minimum=1)
     if above(1):
         return 1
     hi = 2
