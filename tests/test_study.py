@@ -319,6 +319,32 @@ def test_a_factor_sets_the_noise_seed_which_draws_new_noise_only_if_there_is_noi
     assert quiet[0] == quiet[1] == quiet[2]
 
 
+def test_realism_fields_and_tables_can_be_varied_from_the_paper_base() -> None:
+    # The paper's base has no [sensing], [actuation] or [joints]: their paths were
+    # unknown ("did you mean 'duration'?"), so delay or friction could not be studied
+    # from it, while the limits could.
+    study = exoctl.Study.from_dict(
+        {
+            "base": "paper",
+            "factors": [
+                {"field": "actuation.delay", "grid": [0, 2]},
+                {"field": "joints.coulomb", "choice": [[1.0, 2.0]]},
+                {"field": "sensing", "choice": [{}, {"counts": [4096, 4096]}]},
+            ],
+        }
+    )
+    built = [
+        exoctl.Scenario.from_dict(study.run_doc(study.run_values(j))) for j in range(study.n_runs)
+    ]
+    assert [(sc.actuation.delay if sc.actuation else 0) for sc in built] == [0, 0, 2, 2]
+    assert all(sc.joints is not None and sc.joints.coulomb == (1.0, 2.0) for sc in built)
+    assert [sc.sensing.counts if sc.sensing else None for sc in built][:2] == [None, (4096, 4096)]
+    with pytest.raises(exoctl.ConfigError, match=r"actuation\.delay"):
+        exoctl.Study.from_dict(
+            {"base": "paper", "factors": [{"field": "actuation.delay", "grid": [-1]}]}
+        )
+
+
 def test_hash_is_that_of_the_resolved_scenario() -> None:
     study = exoctl.Study.load(ROOT / "examples/studies/mass-mc.toml")
     for j in (0, 1500):

@@ -44,8 +44,17 @@ from typing import Any
 
 import numpy as np
 
+from exoctl._codec import to_table
 from exoctl._validate import config_error
-from exoctl.scenario import CONTROLLERS, PRESETS, ExoLinks, Scenario
+from exoctl.scenario import (
+    CONTROLLERS,
+    PRESETS,
+    ActuationSpec,
+    ExoLinks,
+    JointSpec,
+    Scenario,
+    SensingSpec,
+)
 
 __all__ = [
     "DRAWN_KINDS",
@@ -163,7 +172,23 @@ def _template(base: Mapping[str, Any]) -> dict[str, Any]:
     limits = t.setdefault("limits", {})
     for key in ("max_torque", "max_rate", "joint_min", "joint_max"):
         limits.setdefault(key, [0.0, 0.0])
+    # The realism sections, absent from an ideal base such as the paper's: a study of
+    # delays or friction may start from it. The optional fields get placeholders of
+    # their type, as the limits do.
+    for name, section in _REALISM.items():
+        t.setdefault(name, {})
+        for key, value in section.items():
+            t[name].setdefault(key, _copy(value))
     return t
+
+
+#: Every field of the realism sections, with a value of its type (the ideal one, or a
+#: placeholder for ``sensing.counts`` and ``actuation.bandwidth``, which it omits).
+_REALISM: dict[str, dict[str, Any]] = {
+    "sensing": {"counts": [2**14, 2**14], **to_table(SensingSpec())},
+    "actuation": {**to_table(ActuationSpec()), "bandwidth": 0.0},
+    "joints": to_table(JointSpec()),
+}
 
 
 def _all_paths(data: Any, prefix: str = "") -> list[str]:
