@@ -34,10 +34,12 @@ from exoctl import (
     ReferenceSpec,
     Scenario,
     SensingSpec,
+    analysis,
     cli,
     reference,
 )
 from exoctl._io import OutputSet
+from exoctl.tuning.spec import TuneSpec
 
 PAPER = Scenario.paper()
 WORK = Path(tempfile.mkdtemp(prefix="exoctl-bad-inputs-"))
@@ -74,6 +76,14 @@ def _special(name: str, make: Callable[[Path], object]) -> Path:
 def _sparse(path: Path, size: int) -> None:
     with path.open("wb") as f:
         f.truncate(size)
+
+
+SHORT = PAPER.replace(duration=0.01)
+
+
+def _peak_torque(actuation: ActuationSpec) -> str:
+    tau = exoctl.simulate(SHORT.replace(actuation=actuation)).tau
+    return f"peak applied torque {abs(tau).max():.3g} N·m"
 
 
 def _samples(samples: reference.GaitSamples) -> str:
@@ -147,6 +157,39 @@ CASES: list[tuple[str, Callable[[], object]]] = [
         lambda: exoctl.simulate(
             PAPER.replace(disturbance=DisturbanceSpec.from_array([[1.0, 1.0]] * 10))
         ),
+    ),
+    (
+        "table disturbance CSV is /dev/zero behind a symlink",
+        lambda: DisturbanceSpec(
+            kind="table",
+            amplitude=0.0,
+            path=str(_special("zero-push.csv", lambda p: p.symlink_to("/dev/zero"))),
+        ).samples(),
+    ),
+    (
+        "table disturbance CSV with a NaN torque",
+        lambda: DisturbanceSpec(
+            kind="table", amplitude=0.0, path=str(_file("push.csv", "hip,knee\n1,2\nnan,0\n"))
+        ).samples(),
+    ),
+    ("complex table disturbance samples", lambda: DisturbanceSpec.from_array([[1j, 0.0]] * 10)),
+    ("motor bandwidth of 1e-300 Hz", lambda: _peak_torque(ActuationSpec(bandwidth=1e-300))),
+    ("`Result.to_sto` onto a directory", lambda: exoctl.simulate(SHORT).to_sto(WORK)),
+    ("progress that is not callable", lambda: exoctl.simulate(SHORT, progress=5)),  # type: ignore[arg-type]
+    (
+        "tune file tuning `c` and `c[0]`",
+        lambda: TuneSpec.from_dict(
+            {
+                "space": {"csmc": {"c": {"low": 1, "high": 2}, "c[0]": {"low": 1, "high": 2}}},
+                "train": {},
+                "heldout": {},
+            },
+            source="bad.toml",
+        ),
+    ),
+    (
+        "stability analysis with beta = 1",
+        lambda: analysis.limit_cycle_amplitude(10, c1=10.0, c2=100.0, lam=-1.7, beta=1.0, dt=1e-3),
     ),
     (
         "leg with both Winter and explicit parameters",
