@@ -334,6 +334,29 @@ def test_check_controller_judges_ranges_without_running() -> None:
         exoctl._core.check_controller("csmc", {"gain": 1.0}, 0.001)
 
 
+def test_core_runs_refuse_what_is_not_a_job_with_config_errors() -> None:
+    # pyo3's own conversion raised TypeError ("'str' object is not an instance of 'Job'").
+    job = exoctl.simulation.job_for(Scenario.paper().replace(duration=0.01))
+    core = exoctl._core
+    cases = [
+        (
+            lambda: core.summarize_batch([job, "x"]),
+            r"^jobs\[1\] must be an exoctl\._core\.Job, got a str$",
+        ),
+        (
+            lambda: core.simulate_batch("abc"),
+            "^jobs must be a sequence of exoctl._core.Job, got a str$",
+        ),
+        (lambda: core.summarize_batch({"a": job}), "got a dict$"),
+        (lambda: core.summarize(None), "^job must be an exoctl._core.Job, got a NoneType$"),
+        (lambda: core.simulate(3), "^job must be an exoctl._core.Job, got a int$"),
+    ]
+    for call, message in cases:
+        with pytest.raises(exoctl.ConfigError, match=message):
+            call()
+    assert len(core.summarize_batch((job, job))["outcome"]) == 2  # a tuple is a sequence
+
+
 def test_simulate_needs_a_scenario() -> None:
     with pytest.raises(TypeError, match="needs a Scenario"):
         exoctl.simulate({"controller": "csmc"})  # type: ignore[arg-type]

@@ -170,6 +170,49 @@ impl PyReference {
 }
 
 /// One run's inputs, validated by the core when built and immutable afterwards.
+/// `obj` as a job: `ConfigError` naming `what` and the type otherwise (pyo3's own
+/// conversion raises a `TypeError`, which the bad-input rules do not allow).
+///
+/// # Errors
+/// `ConfigError` if `obj` is not a `Job`.
+pub fn job_of<'py>(obj: &Bound<'py, PyAny>, what: &str) -> PyResult<Bound<'py, PyJob>> {
+    match obj.cast::<PyJob>() {
+        Ok(job) => Ok(job.clone()),
+        Err(_) => Err(config_error(
+            obj.py(),
+            format!(
+                "{what} must be an exoctl._core.Job, got a {}",
+                obj.get_type().name()?
+            ),
+        )),
+    }
+}
+
+/// The jobs of a sequence (a list or tuple, not a string), each checked by [`job_of`].
+///
+/// # Errors
+/// `ConfigError` naming `jobs` or the index of the first item that is not a `Job`.
+pub fn jobs_of<'py>(jobs: &Bound<'py, PyAny>) -> PyResult<Vec<Bound<'py, PyJob>>> {
+    let py = jobs.py();
+    let seq = jobs
+        .cast::<pyo3::types::PySequence>()
+        .ok()
+        .filter(|_| !jobs.is_instance_of::<pyo3::types::PyString>());
+    let Some(seq) = seq else {
+        return Err(config_error(
+            py,
+            format!(
+                "jobs must be a sequence of exoctl._core.Job, got a {}",
+                jobs.get_type().name()?
+            ),
+        ));
+    };
+    let n = seq.len()?;
+    (0..n)
+        .map(|i| job_of(&seq.get_item(i)?, &format!("jobs[{i}]")))
+        .collect()
+}
+
 #[pyclass(name = "Job", module = "exoctl._core", frozen)]
 pub struct PyJob {
     job: Job,

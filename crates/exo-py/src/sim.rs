@@ -14,7 +14,7 @@ use pyo3::types::PyDict;
 use crate::convert::{Count, Real};
 use crate::errors::{PyExoError, config_error, plant_error, stop_error};
 use crate::gil::{Counted, Progress, enter_core, enter_core_with};
-use crate::job::{PyJob, safety_from};
+use crate::job::{PyJob, job_of, jobs_of, safety_from};
 use crate::leg::PyLeg;
 use crate::params::{config_from_dict, defaults_dict};
 use crate::plant::PyPlant;
@@ -345,10 +345,11 @@ fn run_in_core<R: Recorder + Send>(
 #[pyo3(signature = (job, *, plant = None, progress = None))]
 pub fn simulate<'py>(
     py: Python<'py>,
-    job: Bound<'py, PyJob>,
+    job: Bound<'py, PyAny>,
     plant: Option<Bound<'py, PyAny>>,
     progress: Option<Bound<'py, PyAny>>,
 ) -> PyResult<Bound<'py, PyDict>> {
+    let job = job_of(&job, "job")?;
     let pj = job.get();
     let core = pj.job();
     let progress = progress
@@ -437,9 +438,10 @@ impl From<Result<SummaryRow, exo_core::Error>> for Reduced {
 #[pyo3(signature = (job, *, plant = None))]
 pub fn summarize<'py>(
     py: Python<'py>,
-    job: Bound<'py, PyJob>,
+    job: Bound<'py, PyAny>,
     plant: Option<Bound<'py, PyAny>>,
 ) -> PyResult<Bound<'py, PyDict>> {
+    let job = job_of(&job, "job")?;
     let core = job.get().job();
     let Some(plant) = plant.filter(|p| !p.is_none()) else {
         let (s, result) = run_in_core(py, core, Summary::default(), None)?;
@@ -477,8 +479,9 @@ fn reduced_to_dict(py: Python<'_>, r: Reduced) -> PyResult<Bound<'_, PyDict>> {
 #[pyfunction]
 pub fn summarize_batch<'py>(
     py: Python<'py>,
-    jobs: Vec<Bound<'py, PyJob>>,
+    jobs: Bound<'py, PyAny>,
 ) -> PyResult<Bound<'py, PyDict>> {
+    let jobs = jobs_of(&jobs)?;
     let core: Vec<&Job> = jobs.iter().map(|j| j.get().job()).collect();
     let rows = enter_core(py, |stop| summary::summarize_batch(&core, stop))?;
     let n = rows.len();
@@ -555,8 +558,9 @@ fn keep(tr: &Trace, result: Result<(), exo_core::Error>) -> Kept {
 #[pyfunction]
 pub fn simulate_batch<'py>(
     py: Python<'py>,
-    jobs: Vec<Bound<'py, PyJob>>,
+    jobs: Bound<'py, PyAny>,
 ) -> PyResult<Vec<Bound<'py, PyAny>>> {
+    let jobs = jobs_of(&jobs)?;
     let core: Vec<&Job> = jobs.iter().map(|j| j.get().job()).collect();
     // Checked before anything runs: every run's series are kept until the batch returns.
     let total = core
