@@ -195,6 +195,17 @@ def test_a_motor_of_tiny_bandwidth_is_not_an_ideal_one() -> None:
     assert np.abs(exoctl.simulate(paper).tau).max() > 100.0
 
 
+def test_a_low_pass_cutoff_at_or_above_nyquist_is_refused() -> None:
+    # A sampled signal has nothing above 1 / (2 T): at 1 ms a 5 kHz "low-pass" was run as
+    # asked, and is nearly the backward difference.
+    paper = _short(Scenario.paper())
+    exoctl.simulate(paper.replace(sensing=SensingSpec(velocity="low_pass", cutoff=499.0)))
+    for cutoff in (500.0, 5000.0):
+        sc = paper.replace(sensing=SensingSpec(velocity="low_pass", cutoff=cutoff))
+        with pytest.raises(ConfigError, match=r"`sensing\.cutoff` = .*below the Nyquist"):
+            exoctl.simulate(sc)
+
+
 def test_friction_is_refused_on_a_python_plant() -> None:
     class Still:
         def reset(self, x0: object) -> None:

@@ -244,6 +244,18 @@ impl Differentiator {
     pub fn new(kind: Velocity, dt: f64) -> Result<Self, Error> {
         kind.validate()?;
         check::positive("dt", dt)?;
+        if let Velocity::LowPass { cutoff } = kind {
+            // A sampled signal has nothing above 1 / (2 T): a cutoff there is not the
+            // filter asked for (at 5 kHz and T = 1 ms the filter is nearly the
+            // backward difference).
+            if cutoff >= 0.5 / dt {
+                return Err(Error::InvalidParam {
+                    name: "sensing.cutoff",
+                    value: cutoff,
+                    expected: "a cutoff below the Nyquist frequency 1 / (2 dt)",
+                });
+            }
+        }
         let alpha = match kind {
             Velocity::LowPass { cutoff } => 1.0 - exp(-2.0 * core::f64::consts::PI * cutoff * dt),
             _ => 1.0,
@@ -450,5 +462,19 @@ mod tests {
             "sensing.cutoff"
         );
         assert!(Velocity::from_name("kalman", 1.0, 1.0, 1.0, 1.0).is_err());
+    }
+
+    #[test]
+    fn a_low_pass_cutoff_must_be_below_the_nyquist_frequency() {
+        let at = |cutoff| Differentiator::new(Velocity::LowPass { cutoff }, 1e-3);
+        assert!(at(499.0).is_ok());
+        for cutoff in [500.0, 5000.0] {
+            match at(cutoff) {
+                Err(Error::InvalidParam { name, value, .. }) => {
+                    assert_eq!((name, value), ("sensing.cutoff", cutoff));
+                }
+                other => panic!("{cutoff}: {other:?}"),
+            }
+        }
     }
 }
