@@ -188,6 +188,16 @@ CASES: list[tuple[str, Callable[[], object]]] = [
         ),
     ),
     (
+        "low-pass cutoff at the Nyquist frequency",
+        lambda: exoctl.simulate(
+            SHORT.replace(sensing=SensingSpec(velocity="low_pass", cutoff=500.0))
+        ),
+    ),
+    (
+        "`_core.summarize_batch` of a str item",
+        lambda: exoctl._core.summarize_batch([exoctl.simulation.job_for(SHORT), "x"]),
+    ),
+    (
         "stability analysis with beta = 1",
         lambda: analysis.limit_cycle_amplitude(10, c1=10.0, c2=100.0, lam=-1.7, beta=1.0, dt=1e-3),
     ),
