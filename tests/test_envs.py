@@ -229,9 +229,15 @@ def test_vector_env_takes_numpy_seeds_and_refuses_junk_as_config_errors() -> Non
     for junk in (np.zeros((2, 2)) + 1j, "x", [[None, None]] * 2):
         with pytest.raises(exoctl.ConfigError, match="actions must be real numbers"):
             vec.step(junk)
+    with pytest.raises(exoctl.ConfigError, match=r"seed\[1\] must be >= 0"):
+        vec.reset(seed=[1, -2])
     env = envs.GaitTrackingEnv(PAPER.replace(duration=0.01))
     with pytest.raises(exoctl.ConfigError, match="options must be a dict"):
         env.reset(options=[0])
+    assert np.array_equal(env.reset(seed=np.int64(3))[0], env.reset(seed=3)[0])
+    for bad, message in ((-1, "seed must be >= 0"), (1.5, "seed must be an integer")):
+        with pytest.raises(exoctl.ConfigError, match=message):
+            env.reset(seed=bad)  # were gymnasium.error.Error
     with pytest.raises(exoctl.ConfigError, match="start_times must be a sequence"):
         envs.GaitTrackingEnv(PAPER, start_times=0.5)  # type: ignore[arg-type]
 

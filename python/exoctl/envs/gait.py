@@ -199,6 +199,12 @@ class _Core:
         return None if episode is None else v.integer("options['episode']", episode, minimum=0)
 
 
+def _seed(name: str, seed: Any) -> Any:
+    """A reset seed: None, or an integer >= 0 as a Python int (Gymnasium's seeding
+    refuses a NumPy integer, and its errors are not ConfigErrors)."""
+    return None if seed is None else v.integer(name, seed, minimum=0)
+
+
 def _checked_options(options: Any) -> Mapping[str, Any]:
     """`reset`'s options: None (no options) or a mapping."""
     if options is None:
@@ -362,7 +368,7 @@ class GaitTrackingEnv(gym.Env[Array, Array]):
         info : dict
             ``{"episode": i}``.
         """
-        super().reset(seed=seed)
+        super().reset(seed=_seed("seed", seed))
         episode = self._core.episode_option(options)
         if episode is None:
             episode = self._core.draw(self.np_random)
@@ -494,10 +500,10 @@ position_weight, velocity_weight, rate_weight, stop_penalty, render_mode
             given: Any = seed
             one = isinstance(given, numbers.Integral) and not isinstance(given, bool)
             if one:
-                first = int(given)  # a NumPy integer too: Gymnasium's seeding wants an int
-                seeds: list[Any] = [first + i for i in range(n)]
+                first = _seed("seed", given)
+                seeds: list[int | None] = [first + i for i in range(n)]
             elif isinstance(seed, Sequence | np.ndarray) and not isinstance(seed, str | bytes):
-                seeds = [int(s) if isinstance(s, np.integer) else s for s in seed]
+                seeds = [_seed(f"seed[{i}]", s) for i, s in enumerate(seed)]
             else:
                 raise v.config_error(
                     f"reset() seed must be an int or one per environment, got {v.shown(seed)}"
