@@ -267,7 +267,10 @@ mod tests {
             };
             let mut a = Actuator::new(spec, 1e-3).unwrap();
             let applied = a.apply(&Vector2::new(100.0, -100.0));
-            assert!(applied.x.abs() < 1e-9 && applied.y.abs() < 1e-9, "{b}: {applied}");
+            assert!(
+                applied.x.abs() < 1e-9 && applied.y.abs() < 1e-9,
+                "{b}: {applied}"
+            );
         }
     }
 }
