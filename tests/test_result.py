@@ -115,3 +115,10 @@ def test_missing_extra_names_the_install_command(
     with pytest.raises(MissingExtraError, match=rf'pip install "exoctl\[{extra}\]"') as info:
         getattr(result, method)()
     assert isinstance(info.value, ImportError) and isinstance(info.value, exoctl.ConfigError)
+
+
+def test_to_sto_of_an_unknown_kind_quotes_little_of_it(result: Result) -> None:
+    # The message quoted the whole value (the rule: at most about 80 characters).
+    with pytest.raises(exoctl.ConfigError, match="kind must be one of") as info:
+        result.to_sto("unused.sto", kind="x" * 10_000)
+    assert len(str(info.value)) < 300 and "characters) (str)" in str(info.value)

@@ -24,7 +24,7 @@ from numpy.typing import NDArray
 
 from exoctl import _core, metrics
 from exoctl._io import atomic_write
-from exoctl._validate import config_error, readonly
+from exoctl._validate import choice, readonly
 from exoctl.scenario import Scenario
 
 if TYPE_CHECKING:
@@ -336,8 +336,7 @@ class Result:
         """
         from exoctl.plants.opensim import storage_labels
 
-        if kind not in STO_KINDS:
-            raise config_error(f"Result.to_sto: kind must be one of {STO_KINDS}, got {kind!r}")
+        choice("Result.to_sto kind", kind, STO_KINDS)
         coordinates, actuators = storage_labels(self.scenario)
         if kind == "states":
             labels = [f"{c}/value" for c in coordinates] + [f"{c}/speed" for c in coordinates]
