@@ -187,3 +187,22 @@ def test_messages_quote_at_most_about_80_characters(tmp_path: Path) -> None:
     with pytest.raises(ConfigError, match="expected the header") as info:
         reference.load_csv(bad_header)
     assert len(str(info.value)) < 300
+
+
+def test_study_and_tune_messages_quote_at_most_about_80_characters(tmp_path: Path) -> None:
+    # Their messages quoted values whole: a 1 MiB file could make a 1 MB message.
+    big = "x" * 500_000
+    space = "[space.csmc]\nq_c = {low = 1, high = 2}\n[train]\n[heldout]\n"
+    study_cases = [
+        f'[[factors]]\nfield = "{big}"\ngrid = [1]\n',
+        f'[[factors]]\nfield = "controller"\nchoice = ["{big}"]\n',
+        f'[study]\n"{big}" = 1\n',
+    ]
+    tune_cases = [f'[tune]\nsampler = "{big}"\n{space}', f'[tune]\n"{big}" = 1\n{space}']
+    for i, text in enumerate(study_cases + tune_cases):
+        path = tmp_path / f"{i}.toml"
+        path.write_text(text)
+        load = exoctl.Study.load if i < len(study_cases) else exoctl.tuning.TuneSpec.load
+        with pytest.raises(ConfigError) as info:
+            load(path)
+        assert "characters)" in str(info.value) and len(str(info.value)) < 500, i

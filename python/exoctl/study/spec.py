@@ -45,7 +45,7 @@ from typing import Any
 import numpy as np
 
 from exoctl._codec import to_table
-from exoctl._validate import config_error
+from exoctl._validate import config_error, shown
 from exoctl.scenario import (
     CONTROLLERS,
     PRESETS,
@@ -150,7 +150,7 @@ def _parse_path(path: str) -> list[tuple[str, int | None]]:
     for part in path.split("."):
         m = _PATH_PART.match(part)
         if m is None:
-            raise ValueError(f"malformed field path {path!r}")
+            raise ValueError(f"malformed field path {shown(path)}")
         parts.append((m.group(1), None if m.group(2) is None else int(m.group(2))))
     return parts
 
@@ -223,10 +223,10 @@ def _lookup(template: Mapping[str, Any], path: str, *, table: bool = False) -> A
         known = [p for p in _all_paths(template) if not isinstance(_lookup_raw(template, p), dict)]
         close = difflib.get_close_matches(path, known, n=3, cutoff=0.6)
         hint = f"; did you mean {', '.join(repr(c) for c in close)}?" if close else ""
-        raise ValueError(f"unknown field path {path!r}{hint}") from None
+        raise ValueError(f"unknown field path {shown(path)}{hint}") from None
     if isinstance(node, Mapping) and not table:
         raise ValueError(
-            f"field path {path!r} is a table; name one of its fields "
+            f"field path {shown(path)} is a table; name one of its fields "
             "(or set the whole table from choice or zip levels)"
         )
     return node
@@ -272,7 +272,7 @@ def apply_path(doc: dict[str, Any], path: str, value: Any) -> None:
             continue
         seq = node[key]
         if not isinstance(seq, list) or index >= len(seq):
-            raise ValueError(f"{path!r}: the base scenario has no list element {index} here")
+            raise ValueError(f"{shown(path)}: the base scenario has no list element {index} here")
         if last:
             seq[index] = value
         else:
@@ -283,23 +283,25 @@ def _coerce(value: Any, like: Any, path: str) -> Value:
     """`value` in the type of the template's `like` (float, int, str, bool) or as is."""
     if isinstance(like, Mapping):
         if not isinstance(value, Mapping):
-            raise ValueError(f"{path!r} is a table: each level must be a table, got {value!r}")
+            raise ValueError(
+                f"{shown(path)} is a table: each level must be a table, got {shown(value)}"
+            )
         return dict(value)
     if isinstance(like, bool):
         if not isinstance(value, bool):
-            raise ValueError(f"{path!r} takes true or false, got {value!r}")
+            raise ValueError(f"{shown(path)} takes true or false, got {shown(value)}")
         return value
     if isinstance(like, str):
         if not isinstance(value, str):
-            raise ValueError(f"{path!r} takes a string, got {value!r}")
+            raise ValueError(f"{shown(path)} takes a string, got {shown(value)}")
         return value
     if isinstance(like, int | float) and isinstance(value, str):
-        raise ValueError(f"{path!r} takes a number, got {value!r}")
+        raise ValueError(f"{shown(path)} takes a number, got {shown(value)}")
     if isinstance(value, bool):
-        raise ValueError(f"{path!r} takes a number, got {value!r}")
+        raise ValueError(f"{shown(path)} takes a number, got {shown(value)}")
     if isinstance(like, int) and isinstance(value, int | float):
         if isinstance(value, float) and (not math.isfinite(value) or value != round(value)):
-            raise ValueError(f"{path!r} takes an integer, got {value!r}")
+            raise ValueError(f"{shown(path)} takes an integer, got {shown(value)}")
         return int(value)
     if isinstance(like, float | list) and isinstance(value, int | float):
         return float(value)
@@ -358,11 +360,11 @@ class Factor:
 
 def _numbers(value: Any, n: int | None, what: str) -> tuple[float, ...]:
     if not isinstance(value, list) or (n is not None and len(value) != n):
-        raise ValueError(f"{what} must be a list of {n} numbers, got {value!r}")
+        raise ValueError(f"{what} must be a list of {n} numbers, got {shown(value)}")
     out = []
     for x in value:
         if isinstance(x, bool) or not isinstance(x, int | float) or not math.isfinite(x):
-            raise ValueError(f"{what} must hold finite numbers, got {x!r}")
+            raise ValueError(f"{what} must hold finite numbers, got {shown(x)}")
         out.append(float(x))
     return tuple(out)
 
@@ -383,7 +385,9 @@ def _grid_levels(spec: Any) -> list[Any]:
                     f"grid.logspace takes positive end values (not exponents), got {lo}, {hi}"
                 )
             return [float(x) for x in np.geomspace(lo, hi, int(n))]
-    raise ValueError(f"grid must be a list or {{linspace|logspace = [lo, hi, n]}}, got {spec!r}")
+    raise ValueError(
+        f"grid must be a list or {{linspace|logspace = [lo, hi, n]}}, got {shown(spec)}"
+    )
 
 
 def _factor(entry: Any, index: int, template: Mapping[str, Any], base_dir: Path | None) -> Factor:
@@ -392,8 +396,10 @@ def _factor(entry: Any, index: int, template: Mapping[str, Any], base_dir: Path 
     unknown = [k for k in entry if k not in _FACTOR_KEYS]
     if unknown:
         close = difflib.get_close_matches(unknown[0], _FACTOR_KEYS, n=1)
-        hint = f" (did you mean {close[0]!r}?)" if close else ""
-        raise ValueError(f"unknown key {unknown[0]!r}{hint}; allowed: {', '.join(_FACTOR_KEYS)}")
+        hint = f" (did you mean {shown(close[0])}?)" if close else ""
+        raise ValueError(
+            f"unknown key {shown(unknown[0])}{hint}; allowed: {', '.join(_FACTOR_KEYS)}"
+        )
     kinds = [k for k in _KINDS if k in entry]
     if len(kinds) != 1:
         raise ValueError(f"give exactly one of {', '.join(_KINDS)}; got {kinds or 'none'}")
@@ -403,15 +409,15 @@ def _factor(entry: Any, index: int, template: Mapping[str, Any], base_dir: Path 
         if "field" in entry or "fields" in entry:
             raise ValueError("replicates takes no field")
         if isinstance(spec, bool) or not isinstance(spec, int) or spec < 1:
-            raise ValueError(f"replicates must be a positive integer, got {spec!r}")
+            raise ValueError(f"replicates must be a positive integer, got {shown(spec)}")
         return Factor(index, (), kind, tuple((r,) for r in range(spec)))
     if ("field" in entry) == ("fields" in entry):
         raise ValueError("give either field = PATH or fields = [PATH, ...]")
     fields = [entry["field"]] if "field" in entry else entry["fields"]
     if not isinstance(fields, list) or not fields or not all(isinstance(f, str) for f in fields):
-        raise ValueError(f"fields must be a non-empty list of paths, got {fields!r}")
+        raise ValueError(f"fields must be a non-empty list of paths, got {shown(fields)}")
     if len(set(fields)) != len(fields):
-        raise ValueError(f"fields repeat a path: {fields!r}")
+        raise ValueError(f"fields repeat a path: {shown(fields)}")
     likes = [_lookup(template, f, table=kind in ("choice", "zip")) for f in fields]
     if "truncate" in entry and kind not in ("normal", "lognormal"):
         raise ValueError("truncate applies to normal and lognormal only")
@@ -423,14 +429,14 @@ def _factor(entry: Any, index: int, template: Mapping[str, Any], base_dir: Path 
                 raise ValueError("zip needs fields = [PATH, ...] (one value per field per row)")
             rows = spec
             if not isinstance(rows, list) or not rows:
-                raise ValueError(f"zip must be a non-empty list of rows, got {rows!r}")
+                raise ValueError(f"zip must be a non-empty list of rows, got {shown(rows)}")
             for row in rows:
                 if not isinstance(row, list) or len(row) != len(fields):
-                    raise ValueError(f"each zip row needs {len(fields)} values, got {row!r}")
+                    raise ValueError(f"each zip row needs {len(fields)} values, got {shown(row)}")
         else:
             values = _grid_levels(spec) if kind == "grid" else spec
             if not isinstance(values, list) or not values:
-                raise ValueError(f"{kind} must be a non-empty list, got {values!r}")
+                raise ValueError(f"{kind} must be a non-empty list, got {shown(values)}")
             rows = [[x] * len(fields) for x in values]
         levels = tuple(
             tuple(
@@ -443,7 +449,7 @@ def _factor(entry: Any, index: int, template: Mapping[str, Any], base_dir: Path 
         return Factor(index, tuple(fields), kind, levels, labels=labels)
     for like, f in zip(likes, fields, strict=True):
         if isinstance(like, str | bool):
-            raise ValueError(f"{kind} draws numbers, but {f!r} is not numeric")
+            raise ValueError(f"{kind} draws numbers, but {shown(f)} is not numeric")
     args = _numbers(spec, 2, kind)
     if kind in ("uniform", "lhs", "sobol") and not args[0] < args[1]:
         raise ValueError(f"{kind} = [lo, hi] needs lo < hi, got {list(args)}")
@@ -471,7 +477,7 @@ def _labels(labels: Any, n: int) -> tuple[str, ...]:
         or len(set(labels)) != n
     ):
         raise ValueError(
-            f"labels must be {n} distinct non-empty strings, one per level, got {labels!r}"
+            f"labels must be {n} distinct non-empty strings, one per level, got {shown(labels)}"
         )
     return tuple(labels)
 
@@ -581,7 +587,7 @@ class Study:
         unknown = [k for k in data if k not in ("base", "study", "factors")]
         if unknown:
             raise ValueError(
-                f"unknown top-level key {unknown[0]!r} (allowed: base, study, factors)"
+                f"unknown top-level key {shown(unknown[0])} (allowed: base, study, factors)"
             )
         self.base = self._base(data.get("base", "paper"), base_dir)
         study = data.get("study", {})
@@ -589,10 +595,14 @@ class Study:
             raise ValueError("[study] must be a table")
         bad = [k for k in study if k not in _STUDY_KEYS]
         if bad:
-            raise ValueError(f"[study] unknown key {bad[0]!r} (allowed: {', '.join(_STUDY_KEYS)})")
+            raise ValueError(
+                f"[study] unknown key {shown(bad[0])} (allowed: {', '.join(_STUDY_KEYS)})"
+            )
         self.name = study.get("name", Path(self.source).stem if self.path else "study")
         if not isinstance(self.name, str) or not re.fullmatch(r"[A-Za-z0-9_.-]+", self.name):
-            raise ValueError(f"[study] name must be letters, digits, '_', '.', '-': {self.name!r}")
+            raise ValueError(
+                f"[study] name must be letters, digits, '_', '.', '-': {shown(self.name)}"
+            )
         self.seed = _int(study.get("seed", 0), "[study] seed", 0)
         self.chunk_size = _int(study.get("chunk_size", 256), "[study] chunk_size", 1)
         self.keep_traces = _int(study.get("keep_traces", 0), "[study] keep_traces", 0)
@@ -612,7 +622,9 @@ class Study:
                 raise ValueError(f"factor {i}{_fields_of(entry)}: {exc}") from None
             for field in f.fields:
                 if field in seen:
-                    raise ValueError(f"{f.label}: {field!r} is already set by factor {seen[field]}")
+                    raise ValueError(
+                        f"{f.label}: {shown(field)} is already set by factor {seen[field]}"
+                    )
                 seen[field] = i
             factors.append(f)
         if sum(f.kind == "replicates" for f in factors) > 1:
@@ -656,7 +668,7 @@ class Study:
             close = difflib.get_close_matches(base, PRESETS, n=3, cutoff=0.6)
             hint = f"; did you mean {', '.join(repr(c) for c in close)}?" if close else ""
             raise ValueError(
-                f"base: unknown preset {base!r}{hint} (presets: {', '.join(PRESETS)}; "
+                f"base: unknown preset {shown(base)}{hint} (presets: {', '.join(PRESETS)}; "
                 "a scenario file is named with its .toml suffix)"
             )
         if isinstance(base, str):
@@ -671,7 +683,7 @@ class Study:
             return Scenario.from_dict(base, source="[base]", base_dir=base_dir)
         raise ValueError(
             f"base must be a preset ({', '.join(PRESETS)}), a scenario file or a [base] table, "
-            f"got {base!r}"
+            f"got {shown(base)}"
         )
 
     def _check_keep_by(self) -> None:
@@ -686,7 +698,7 @@ class Study:
                 return
         raise ValueError(
             f"[study] keep_traces_by must be 'first', 'best:METRIC' or 'worst:METRIC' with "
-            f"METRIC one of {', '.join(METRICS)}; got {by!r}"
+            f"METRIC one of {', '.join(METRICS)}; got {shown(by)}"
         )
 
     def _check_levels(self, factors: Sequence[Factor]) -> None:
@@ -719,8 +731,8 @@ class Study:
                     except OSError as exc:
                         first = first or ValueError(f"cannot read {exc.filename}: {exc.strerror}")
                 else:
-                    shown = level[0] if len(level) == 1 else list(level)
-                    raise ValueError(f"{f.label}: value {shown!r}: {first}") from None
+                    value = level[0] if len(level) == 1 else list(level)
+                    raise ValueError(f"{f.label}: value {shown(value)}: {first}") from None
 
     @staticmethod
     def _set(doc: dict[str, Any], fields: Sequence[str], values: Sequence[Any]) -> None:
@@ -913,7 +925,7 @@ def _fields_of(entry: Any) -> str:
     if isinstance(entry, Mapping):
         f = entry.get("field", entry.get("fields"))
         if f is not None:
-            return f" (field {f!r})"
+            return f" (field {shown(f)})"
     return ""
 
 
@@ -934,5 +946,5 @@ def _names_a_file(base: str) -> bool:
 
 def _int(value: Any, what: str, minimum: int) -> int:
     if isinstance(value, bool) or not isinstance(value, int) or value < minimum:
-        raise ValueError(f"{what} must be an integer >= {minimum}, got {value!r}")
+        raise ValueError(f"{what} must be an integer >= {minimum}, got {shown(value)}")
     return value

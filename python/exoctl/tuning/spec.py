@@ -25,7 +25,7 @@ from pathlib import Path
 from typing import Any
 
 from exoctl._io import read_toml_text
-from exoctl._validate import config_error
+from exoctl._validate import config_error, shown
 from exoctl.scenario import CONTROLLERS, Scenario
 from exoctl.study.spec import DRAWN_KINDS, MAX_RUNS, Study, apply_path
 
@@ -133,15 +133,15 @@ class ConditionSet:
 def _int(value: Any, what: str, minimum: int | None) -> int:
     if isinstance(value, bool) or not isinstance(value, int):
         least = "" if minimum is None else f" >= {minimum}"
-        raise ValueError(f"{what} must be an integer{least}, got {value!r}")
+        raise ValueError(f"{what} must be an integer{least}, got {shown(value)}")
     if minimum is not None and value < minimum:
-        raise ValueError(f"{what} must be an integer >= {minimum}, got {value!r}")
+        raise ValueError(f"{what} must be an integer >= {minimum}, got {shown(value)}")
     return value
 
 
 def _real(value: Any, what: str) -> float:
     if isinstance(value, bool) or not isinstance(value, int | float) or not math.isfinite(value):
-        raise ValueError(f"{what} must be a finite number, got {value!r}")
+        raise ValueError(f"{what} must be a finite number, got {shown(value)}")
     return float(value)
 
 
@@ -149,8 +149,10 @@ def _unknown(table: Mapping[str, Any], allowed: Sequence[str], where: str) -> No
     bad = [k for k in table if k not in allowed]
     if bad:
         close = difflib.get_close_matches(bad[0], allowed, n=1)
-        hint = f" (did you mean {close[0]!r}?)" if close else ""
-        raise ValueError(f"{where} unknown key {bad[0]!r}{hint}; allowed: {', '.join(allowed)}")
+        hint = f" (did you mean {shown(close[0])}?)" if close else ""
+        raise ValueError(
+            f"{where} unknown key {shown(bad[0])}{hint}; allowed: {', '.join(allowed)}"
+        )
 
 
 def _table(data: Mapping[str, Any], key: str, required: bool = False) -> Mapping[str, Any]:
@@ -229,7 +231,9 @@ class TuneSpec:
         _unknown(tune, _TUNE_KEYS, "[tune]")
         self.name = tune.get("name", Path(self.source).stem if self.path else "tune")
         if not isinstance(self.name, str) or not re.fullmatch(r"[A-Za-z0-9_.-]+", self.name):
-            raise ValueError(f"[tune] name must be letters, digits, '_', '.', '-': {self.name!r}")
+            raise ValueError(
+                f"[tune] name must be letters, digits, '_', '.', '-': {shown(self.name)}"
+            )
         given_seed = tune.get("seed", 0) if seed is None else seed
         self.seed = _int(given_seed, "seed" if seed is not None else "[tune] seed", 0)
         given = tune.get("trials", 32) if trials is None else trials
@@ -240,7 +244,7 @@ class TuneSpec:
         self.sampler = tune.get("sampler", "tpe")
         if self.sampler not in SAMPLERS:
             raise ValueError(
-                f"[tune] sampler must be one of {', '.join(SAMPLERS)}, got {self.sampler!r}"
+                f"[tune] sampler must be one of {', '.join(SAMPLERS)}, got {shown(self.sampler)}"
             )
         self.objective = self._objective(_table(data, "objective"))
         spaces = _table(data, "space", required=True)
@@ -251,17 +255,17 @@ class TuneSpec:
             or not all(isinstance(c, str) for c in controllers)
         ):
             raise ValueError(
-                f"[tune] controllers must be a non-empty list of names, got {controllers!r}"
+                f"[tune] controllers must be a non-empty list of names, got {shown(controllers)}"
             )
         controllers = [c.lower() for c in controllers]
         for c in controllers:
             if c not in CONTROLLERS:
                 raise ValueError(
-                    f"[tune] controllers: {c!r} is not a controller (controllers: "
+                    f"[tune] controllers: {shown(c)} is not a controller (controllers: "
                     f"{', '.join(CONTROLLERS)})"
                 )
         if len(set(controllers)) != len(controllers):
-            raise ValueError(f"[tune] controllers repeat a name: {controllers!r}")
+            raise ValueError(f"[tune] controllers repeat a name: {shown(controllers)}")
         self.controllers = tuple(controllers)
         for c in spaces:
             if c not in self.controllers:
@@ -282,7 +286,8 @@ class TuneSpec:
         term = table.get("torque_rate", "chattering")
         if term not in OBJECTIVE_TERMS:
             raise ValueError(
-                f"[objective] torque_rate must be one of {', '.join(OBJECTIVE_TERMS)}, got {term!r}"
+                f"[objective] torque_rate must be one of {', '.join(OBJECTIVE_TERMS)}, "
+                f"got {shown(term)}"
             )
         weight = _real(table.get("weight", 1e-3), "[objective] weight")
         if weight < 0:
@@ -307,15 +312,15 @@ class TuneSpec:
                 close = difflib.get_close_matches(key, list(defaults), n=3)
                 hint = f"; did you mean {', '.join(repr(c) for c in close)}?" if close else ""
                 raise ValueError(
-                    f"{at} not a parameter of {controller!r}{hint} (its parameters: "
+                    f"{at} not a parameter of {shown(controller)}{hint} (its parameters: "
                     f"{', '.join(defaults)}; `exoctl params {controller}`)"
                 )
             default = defaults[m.group(1)]
             if isinstance(default, str):
-                raise ValueError(f"{at} a choice ({default!r}), not a number to tune")
+                raise ValueError(f"{at} a choice ({shown(default)}), not a number to tune")
             if m.group(2) is not None:
                 if not isinstance(default, list):
-                    raise ValueError(f"{at} {m.group(1)!r} is not per joint; drop the index")
+                    raise ValueError(f"{at} {shown(m.group(1))} is not per joint; drop the index")
                 if int(m.group(2)) >= len(default):
                     raise ValueError(f"{at} joint index out of range 0..{len(default) - 1}")
             if not isinstance(entry, Mapping):
@@ -331,17 +336,17 @@ class TuneSpec:
                 low, high = _real(entry["low"], f"{at} low"), _real(entry["high"], f"{at} high")
             log = entry.get("log", False)
             if not isinstance(log, bool):
-                raise ValueError(f"{at} log must be true or false, got {log!r}")
+                raise ValueError(f"{at} log must be true or false, got {shown(log)}")
             if not low < high:
-                raise ValueError(f"{at} needs low < high, got {low!r}, {high!r}")
+                raise ValueError(f"{at} needs low < high, got {shown(low)}, {shown(high)}")
             if log and low <= 0:
-                raise ValueError(f"{at} log = true needs low > 0, got {low!r}")
+                raise ValueError(f"{at} log = true needs low > 0, got {shown(low)}")
             gain = Gain(key, low, high, log, integer)
             for end in (low, high):  # the core judges ranges; both ends must be accepted
                 try:
                     self.scenario(controller, {key: end})
                 except ValueError as exc:
-                    raise ValueError(f"{at} the bound {end!r} is refused: {exc}") from None
+                    raise ValueError(f"{at} the bound {shown(end)} is refused: {exc}") from None
             gains.append(gain)
         # A whole parameter and one of its joints would both set that joint: the last
         # one applied would win, and the report would show a gain the runs did not use.
@@ -350,7 +355,7 @@ class TuneSpec:
             whole = _GAIN_NAME.match(g.name).group(1)  # type: ignore[union-attr]
             if whole != g.name and whole in names:
                 raise ValueError(
-                    f"{where} {g.name}: {whole!r} is tuned as a whole too; tune {whole} or "
+                    f"{where} {g.name}: {shown(whole)} is tuned as a whole too; tune {whole} or "
                     "its joints, not both"
                 )
         return tuple(gains)
@@ -377,8 +382,8 @@ class TuneSpec:
             for field in fields if isinstance(fields, list) else []:
                 if field == "controller" or field in tuned:
                     raise ValueError(
-                        f"[{label}]: factor {i} (field {field!r}): set by the tuning, not by a "
-                        "condition"
+                        f"[{label}]: factor {i} (field {shown(field)}): set by the tuning, "
+                        "not by a condition"
                     )
         conditions = ConditionSet(label, seed, samples, tuple(factors))
         counts = {self.study(c, conditions, None, "check").n_runs for c in self.controllers}
