@@ -300,3 +300,10 @@ def test_bench_script_runs() -> None:
     ).stdout
     rows = [line for line in out.splitlines() if line.startswith("| ") and "steps/s" not in line]
     assert len(rows) == 6 and "load average" in out
+
+
+def test_messages_quote_at_most_about_80_characters() -> None:
+    for kwargs in ({"render_mode": "h" * 10_000}, {"residual_to": [1] * 10_000}):
+        with pytest.raises(exoctl.ConfigError) as info:
+            envs.GaitTrackingEnv(**kwargs)
+        assert len(str(info.value)) < 300

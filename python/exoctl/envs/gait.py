@@ -142,7 +142,7 @@ class _Core:
         if residual_to is not None:
             if not isinstance(residual_to, str):
                 raise v.config_error(
-                    f"residual_to must be a controller name or None, got {residual_to!r}"
+                    f"residual_to must be a controller name or None, got {v.shown(residual_to)}"
                 )
             residual_to = v.choice("residual_to", residual_to.lower(), CONTROLLERS)
         if scenarios is None:
@@ -169,7 +169,9 @@ class _Core:
                     f"a scenario names plant {ep.scenario.plant!r}"
                 )
         if not isinstance(observe_sliding, bool):
-            raise v.config_error(f"observe_sliding must be True or False, got {observe_sliding!r}")
+            raise v.config_error(
+                f"observe_sliding must be True or False, got {v.shown(observe_sliding)}"
+            )
         self.batch = _core.EnvBatch(
             [job_for(ep.scenario, start=ep.start) for ep in self.episodes],
             num_envs,
@@ -331,7 +333,9 @@ class GaitTrackingEnv(gym.Env[Array, Array]):
         render_mode: str | None = None,
     ) -> None:
         if render_mode is not None:
-            raise v.config_error(f"GaitTrackingEnv renders nothing; render_mode={render_mode!r}")
+            raise v.config_error(
+                f"GaitTrackingEnv renders nothing; render_mode={v.shown(render_mode)}"
+            )
         self._core = _Core(
             1,
             scenarios,
@@ -438,7 +442,7 @@ position_weight, velocity_weight, rate_weight, stop_penalty, render_mode
     ) -> None:
         if render_mode is not None:
             raise v.config_error(
-                f"GaitTrackingVectorEnv renders nothing; render_mode={render_mode!r}"
+                f"GaitTrackingVectorEnv renders nothing; render_mode={v.shown(render_mode)}"
             )
         n = v.integer("num_envs", num_envs, minimum=1)
         self._core = _Core(
