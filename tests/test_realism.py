@@ -240,6 +240,19 @@ def test_bad_values_are_config_errors_naming_the_field(make: object, field: str)
         make()  # type: ignore[operator]
 
 
+@pytest.mark.parametrize(
+    ("make", "message"),
+    [
+        (lambda: SensingSpec(counts=(2**40, 4)), "`sensing.counts` = 1099511627776: expected"),
+        (lambda: ActuationSpec(delay=2**40), "`actuation.delay` = 1099511627776: expected"),
+    ],
+)
+def test_values_beyond_32_bits_are_quoted_as_given(make: object, message: str) -> None:
+    # The binding saturated them to 2^32 - 1, and the message quoted 4294967295.
+    with pytest.raises(ConfigError, match=message):
+        make()  # type: ignore[operator]
+
+
 def test_bad_values_in_a_toml_section_name_the_section() -> None:
     text = Scenario.realistic().to_toml().replace("delay = 1", "delay = -1")
     with pytest.raises(ConfigError, match="actuation"):

@@ -75,8 +75,23 @@ impl<'py> Section<'_, 'py> {
     }
 }
 
-fn to_u32(v: u64) -> u32 {
-    u32::try_from(v).unwrap_or(u32::MAX)
+/// `v` for one of the core's `u32` fields, whose rule is `validate`. A value above
+/// `u32::MAX` gets the core's refusal of `u32::MAX`, quoting `v` itself (saturating
+/// alone quoted 4294967295 for 2^40).
+fn to_u32(v: u64, validate: impl Fn(u32) -> Result<(), Error>) -> PyResult<u32> {
+    let Ok(n) = u32::try_from(v) else {
+        return Err(match validate(u32::MAX) {
+            Err(Error::InvalidParam { name, expected, .. }) => PyExoError(Error::InvalidParam {
+                name,
+                value: v as f64,
+                expected,
+            }),
+            Err(other) => PyExoError(other),
+            Ok(()) => return Ok(u32::MAX),
+        }
+        .into());
+    };
+    Ok(n)
 }
 
 fn sensing(py: Python<'_>, dict: Option<&Bound<'_, PyDict>>) -> PyResult<SensingSpec> {
@@ -116,7 +131,14 @@ fn sensing(py: Python<'_>, dict: Option<&Bound<'_, PyDict>>) -> PyResult<Sensing
             }
             let mut out = [0u32; 2];
             for (slot, item) in out.iter_mut().zip(&items) {
-                *slot = to_u32(item.extract::<Count>().map_err(|_| wrong())?.0);
+                let c = item.extract::<Count>().map_err(|_| wrong())?.0;
+                *slot = to_u32(c, |c| {
+                    SensingSpec {
+                        counts: Some([c; 2]),
+                        ..SensingSpec::OFF
+                    }
+                    .validate()
+                })?;
             }
             Some(out)
         }
@@ -155,7 +177,13 @@ fn actuation(py: Python<'_>, dict: Option<&Bound<'_, PyDict>>) -> PyResult<Actua
         None => None,
     };
     Ok(ActuationSpec {
-        delay: to_u32(s.count(py, "delay", 0)?),
+        delay: to_u32(s.count(py, "delay", 0)?, |delay| {
+            ActuationSpec {
+                delay,
+                ..ActuationSpec::IDEAL
+            }
+            .validate()
+        })?,
         bandwidth,
     })
 }
