@@ -212,6 +212,36 @@ def test_vector_env_checks_its_inputs() -> None:
         vec.reset(seed=[1, 2, 3])
 
 
+def test_vector_env_takes_numpy_seeds_and_refuses_junk_as_config_errors() -> None:
+    vec = envs.GaitTrackingVectorEnv(2, PAPER.replace(duration=0.01), start_times=[0.0, 0.3])
+    # A NumPy integer is an int to Gymnasium's users (it was a TypeError: not iterable).
+    obs, info = vec.reset(seed=np.int64(7))
+    again, info_again = vec.reset(seed=7)
+    assert np.array_equal(obs, again) and np.array_equal(info["episode"], info_again["episode"])
+    vec.reset(seed=np.array([7, 8]))
+    with pytest.raises(exoctl.ConfigError, match=r"options\['episode'\] must be an episode"):
+        vec.reset(options={"episode": [0]})  # was an IndexError
+    with pytest.raises(exoctl.ConfigError, match="options must be a dict"):
+        vec.reset(options=[0])  # was an AttributeError
+    with pytest.raises(exoctl.ConfigError, match="seed must be an int"):
+        vec.reset(seed="abc")
+    # A cast to float dropped the imaginary part silently, and a string was a ValueError.
+    for junk in (np.zeros((2, 2)) + 1j, "x", [[None, None]] * 2):
+        with pytest.raises(exoctl.ConfigError, match="actions must be real numbers"):
+            vec.step(junk)
+    with pytest.raises(exoctl.ConfigError, match=r"seed\[1\] must be >= 0"):
+        vec.reset(seed=[1, -2])
+    env = envs.GaitTrackingEnv(PAPER.replace(duration=0.01))
+    with pytest.raises(exoctl.ConfigError, match="options must be a dict"):
+        env.reset(options=[0])
+    assert np.array_equal(env.reset(seed=np.int64(3))[0], env.reset(seed=3)[0])
+    for bad, message in ((-1, "seed must be >= 0"), (1.5, "seed must be an integer")):
+        with pytest.raises(exoctl.ConfigError, match=message):
+            env.reset(seed=bad)  # were gymnasium.error.Error
+    with pytest.raises(exoctl.ConfigError, match="start_times must be a sequence"):
+        envs.GaitTrackingEnv(PAPER, start_times=0.5)  # type: ignore[arg-type]
+
+
 def test_bad_configurations_are_refused() -> None:
     with pytest.raises(exoctl.ConfigError, match="parameters of 'csmc'"):
         envs.GaitTrackingEnv(
@@ -270,3 +300,10 @@ def test_bench_script_runs() -> None:
     ).stdout
     rows = [line for line in out.splitlines() if line.startswith("| ") and "steps/s" not in line]
     assert len(rows) == 6 and "load average" in out
+
+
+def test_messages_quote_at_most_about_80_characters() -> None:
+    for kwargs in ({"render_mode": "h" * 10_000}, {"residual_to": [1] * 10_000}):
+        with pytest.raises(exoctl.ConfigError) as info:
+            envs.GaitTrackingEnv(**kwargs)
+        assert len(str(info.value)) < 300

@@ -128,6 +128,84 @@ def test_table_disturbance_from_array_csv_and_function(tmp_path: Path) -> None:
     assert np.array_equal(res.disturbance[0, :3], [1.0, 1.0, 1.0])
 
 
+@pytest.mark.parametrize(
+    ("samples", "kind"),
+    [
+        # The cast to float dropped the imaginary part with only a warning.
+        (np.full((10, 2), 1 + 2j), "complex"),
+        (np.ones((10, 2), dtype=bool), "boolean"),
+        ([["a", "b"]] * 10, "string"),  # was a bare ValueError
+        ([[None, None]] * 10, "object"),  # was a table of NaN
+    ],
+)
+def test_table_samples_must_be_real_numbers(samples: object, kind: str) -> None:
+    with pytest.raises(ConfigError, match=f"rows of 2 real numbers, got {kind} values"):
+        DisturbanceSpec.from_array(samples)
+    with pytest.raises(ConfigError, match=f"got {kind} values"):
+        DisturbanceSpec(kind="table", amplitude=0.0, values=samples)
+
+
+@pytest.mark.parametrize(
+    ("text", "message"),
+    [
+        ("hip,knee\n", "no rows after the header line"),
+        ("hip,knee\n1,2,3\n", "line 2: expected 2 values (hip, knee), got 3"),
+        ("hip,knee\n1,2\n\n3,x\n", "line 4: knee is not a number: 'x'"),
+        ("hip,knee\n1,2\nnan,0\n", "line 3: torque is not finite"),
+        ("hip,knee\n1e999,0\n", "line 2: torque is not finite"),
+        (b"hip,knee\n1,\xe9\n", "line 2: not UTF-8 text"),
+    ],
+)
+def test_table_csv_errors_name_the_file_and_line(
+    tmp_path: Path, text: str | bytes, message: str
+) -> None:
+    path = tmp_path / "push.csv"
+    if isinstance(text, bytes):
+        path.write_bytes(text)
+    else:
+        path.write_text(text)
+    spec = DisturbanceSpec(kind="table", amplitude=0.0, path=str(path))
+    with pytest.raises(
+        ConfigError, match=f"^{path}: " + message.replace("(", r"\(").replace(")", r"\)")
+    ):
+        spec.samples()
+
+
+@pytest.mark.parametrize("kind", ["directory", "dev-zero-symlink"])
+def test_a_table_csv_must_be_a_regular_file(tmp_path: Path, kind: str) -> None:
+    # np.loadtxt read /dev/zero for ever, and a directory was an IsADirectoryError.
+    path = tmp_path / "push.csv"
+    if kind == "directory":
+        path.mkdir()
+    else:
+        path.symlink_to("/dev/zero")
+    sc = _short(Scenario.paper()).replace(
+        disturbance=DisturbanceSpec(kind="table", amplitude=0.0, path=str(path))
+    )
+    with pytest.raises(ConfigError, match="not a regular file"):
+        exoctl.simulate(sc)
+
+
+def test_a_motor_of_tiny_bandwidth_is_not_an_ideal_one() -> None:
+    # 1 - exp(-2 pi f T) rounded to 0 below 2 pi f T ~ 1e-16: the mean torque over a period
+    # was then the command itself, as with ideal motors.
+    paper = _short(Scenario.paper())
+    slow = exoctl.simulate(paper.replace(actuation=ActuationSpec(bandwidth=1e-300)))
+    assert np.abs(slow.tau).max() < 1e-9
+    assert np.abs(exoctl.simulate(paper).tau).max() > 100.0
+
+
+def test_a_low_pass_cutoff_at_or_above_nyquist_is_refused() -> None:
+    # A sampled signal has nothing above 1 / (2 T): at 1 ms a 5 kHz "low-pass" was run as
+    # asked, and is nearly the backward difference.
+    paper = _short(Scenario.paper())
+    exoctl.simulate(paper.replace(sensing=SensingSpec(velocity="low_pass", cutoff=499.0)))
+    for cutoff in (500.0, 5000.0):
+        sc = paper.replace(sensing=SensingSpec(velocity="low_pass", cutoff=cutoff))
+        with pytest.raises(ConfigError, match=r"`sensing\.cutoff` = .*below the Nyquist"):
+            exoctl.simulate(sc)
+
+
 def test_friction_is_refused_on_a_python_plant() -> None:
     class Still:
         def reset(self, x0: object) -> None:
@@ -159,6 +237,19 @@ def test_friction_is_refused_on_a_python_plant() -> None:
 )
 def test_bad_values_are_config_errors_naming_the_field(make: object, field: str) -> None:
     with pytest.raises(ConfigError, match=field.replace(".", r"\.")):
+        make()  # type: ignore[operator]
+
+
+@pytest.mark.parametrize(
+    ("make", "message"),
+    [
+        (lambda: SensingSpec(counts=(2**40, 4)), "`sensing.counts` = 1099511627776: expected"),
+        (lambda: ActuationSpec(delay=2**40), "`actuation.delay` = 1099511627776: expected"),
+    ],
+)
+def test_values_beyond_32_bits_are_quoted_as_given(make: object, message: str) -> None:
+    # The binding saturated them to 2^32 - 1, and the message quoted 4294967295.
+    with pytest.raises(ConfigError, match=message):
         make()  # type: ignore[operator]
 
 
