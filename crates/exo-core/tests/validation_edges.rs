@@ -281,6 +281,14 @@ fn fractional_operators_report_their_configuration() {
 }
 
 #[test]
+fn discrete_model_reports_its_leg_and_period() {
+    let leg = LegParams::paper_subject();
+    let model = DiscreteModel::new(leg, DT).unwrap();
+    assert_eq!(*model.leg(), leg);
+    assert_eq!(model.dt(), DT);
+}
+
+#[test]
 fn a_job_without_actuator_limits_runs_the_bare_controller() {
     assert!(ActuatorLimits::NONE.is_none());
     assert!(!ActuatorLimits::EXOSKELETON.is_none());
