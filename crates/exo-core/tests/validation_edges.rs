@@ -361,3 +361,46 @@ fn config_validate_refuses_an_overflowing_fractional_scale() {
         Err(Error::InvalidParam { name: "lambda", .. })
     ));
 }
+
+#[test]
+fn controllers_report_the_parameters_they_were_built_with() {
+    let leg = LegParams::paper_subject();
+    let p = CsmcParams {
+        q_c: [3.0, 4.0],
+        ..CsmcParams::default()
+    };
+    assert_eq!(*Csmc::new(p, leg, DT).unwrap().params(), p);
+    let p = FtsmcParams {
+        alpha: 0.7,
+        ..FtsmcParams::default()
+    };
+    assert_eq!(*Ftsmc::new(p, leg, DT).unwrap().params(), p);
+    let p = AfoftsmcParams {
+        memory: 37,
+        ..AfoftsmcParams::default()
+    };
+    assert_eq!(*Afoftsmc::new(p, leg, DT).unwrap().params(), p);
+}
+
+/// Memory 1 and `MAX_MEMORY` are accepted (validation allocates nothing), 0 and
+/// `MAX_MEMORY + 1` refused.
+#[test]
+fn afoftsmc_memory_bounds_are_inclusive() {
+    let with = |memory| AfoftsmcParams {
+        memory,
+        ..AfoftsmcParams::default()
+    };
+    let max = exo_core::fractional::MAX_MEMORY;
+    for ok in [1, 100, max] {
+        assert_eq!(with(ok).validate(DT), Ok(()), "memory {ok}");
+    }
+    for bad in [0, max + 1] {
+        assert!(
+            matches!(
+                with(bad).validate(DT),
+                Err(Error::InvalidLength { name: "memory", len, .. }) if len == bad
+            ),
+            "memory {bad}"
+        );
+    }
+}
