@@ -404,3 +404,26 @@ fn afoftsmc_memory_bounds_are_inclusive() {
         );
     }
 }
+
+/// A snapshot cut short is refused, naming how many counters there are and how many the
+/// reader needed.
+#[test]
+fn truncated_snapshot_reports_the_counters_it_needed() {
+    use exo_core::control::Snapshot;
+    for cfg in common::paper_controllers() {
+        let mut c = cfg.build(LegParams::paper_subject(), DT).unwrap();
+        let mut state = c.snapshot();
+        for keep in 0..state.counters.len() {
+            state.counters.truncate(keep);
+            match c.restore(&state) {
+                Err(Error::InvalidState {
+                    what: "number of counters (too few)",
+                    found,
+                    expected,
+                }) => assert_eq!((found, expected), (keep as u64, keep as u64 + 1)),
+                other => panic!("{} with {keep} counters: {other:?}", cfg.name()),
+            }
+            state = c.snapshot();
+        }
+    }
+}
