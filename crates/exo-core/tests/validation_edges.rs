@@ -282,7 +282,12 @@ fn fractional_operators_report_their_configuration() {
 
 #[test]
 fn discrete_model_reports_its_leg_and_period() {
-    let leg = LegParams::paper_subject();
+    // Not the default leg (the paper's subject), so that a default cannot pass for it.
+    let leg = LegParams {
+        m1: 9.5,
+        ..LegParams::paper_subject()
+    };
+    assert_ne!(leg, LegParams::default());
     let model = DiscreteModel::new(leg, DT).unwrap();
     assert_eq!(*model.leg(), leg);
     assert_eq!(model.dt(), DT);
