@@ -188,6 +188,21 @@ CASES: list[tuple[str, Callable[[], object]]] = [
         ),
     ),
     (
+        "study named `..` (its default output directory)",
+        lambda: exoctl.Study.from_dict(
+            {
+                "base": "paper",
+                "study": {"name": ".."},
+                "factors": [{"field": "disturbance.amplitude", "grid": [0.0]}],
+            },
+            source="bad.toml",
+        ),
+    ),
+    (
+        "environment starting at t = 1e300 s",
+        lambda: exoctl.job_for(SHORT, start=1e300),
+    ),
+    (
         "low-pass cutoff at the Nyquist frequency",
         lambda: exoctl.simulate(
             SHORT.replace(sensing=SensingSpec(velocity="low_pass", cutoff=500.0))

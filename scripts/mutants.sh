@@ -20,7 +20,10 @@ fi
 
 status=0
 cargo mutants --no-shuffle --output target/mutants "$@" || status=$?
-cargo mutants --no-shuffle --no-default-features --file crates/exo-core/src/math.rs \
+# --no-config: list options from the config are appended to the command line's, so with the
+# config's examine_globs a --file would add math.rs to the whole scope instead of narrowing it.
+cargo mutants --no-shuffle --no-config --no-default-features --test-package exo-core \
+    --timeout-multiplier 3 --file crates/exo-core/src/math.rs \
     --output target/mutants-no-std "$@" || status=$?
 
 # cargo-mutants exits 2 when mutants were missed, 0 when all were caught.

@@ -240,6 +240,12 @@ def test_vector_env_takes_numpy_seeds_and_refuses_junk_as_config_errors() -> Non
             env.reset(seed=bad)  # were gymnasium.error.Error
     with pytest.raises(exoctl.ConfigError, match="start_times must be a sequence"):
         envs.GaitTrackingEnv(PAPER, start_times=0.5)  # type: ignore[arg-type]
+    # So far out that start + k*dt cannot resolve dt: the reference would freeze.
+    for far in (1e300, -1e10):
+        with pytest.raises(exoctl.ConfigError, match=r"too far from 0.*keep \|start\| <="):
+            envs.GaitTrackingEnv(PAPER, start_times=[0.0, far])
+    edge = exoctl.simulation.START_RESOLUTION * PAPER.dt / np.finfo(float).eps - PAPER.duration
+    exoctl.job_for(PAPER, start=edge)  # the bound itself is allowed
 
 
 def test_bad_configurations_are_refused() -> None:
@@ -275,8 +281,9 @@ def test_sensors_and_delay_are_refused_friction_is_kept() -> None:
         {"sensing": SensingSpec(counts=(4096, 4096))},
         {"actuation": ActuationSpec(delay=1)},
     ):
-        with pytest.raises(exoctl.ConfigError, match="ideal sensing and actuation"):
+        with pytest.raises(exoctl.ConfigError, match="ideal sensing and actuation") as info:
             envs.GaitTrackingEnv(PAPER.replace(**part))
+        assert "NaN" not in str(info.value)  # no value to show: the setting is refused
     with pytest.raises(exoctl.ConfigError, match="ideal sensing and actuation"):
         envs.GaitTrackingEnv(exoctl.Scenario.realistic())
     env = envs.GaitTrackingEnv(PAPER.replace(joints=REALISTIC_JOINTS))

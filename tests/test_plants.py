@@ -160,6 +160,9 @@ def test_the_registry_lists_core_and_python_plants() -> None:
     assert plants.get("continuous").in_core and not plants.get("opensim-leg").in_core
     with pytest.raises(exoctl.ConfigError, match="unknown plant 'mujoco'"):
         plants.get("mujoco")
+    for not_a_name in (5, None, True):
+        with pytest.raises(exoctl.ConfigError, match=r"plant must be a plant's name, got \w+ \("):
+            exoctl.Scenario.realistic(plant=not_a_name)  # type: ignore[arg-type]
     with pytest.raises(exoctl.ConfigError, match="core's plants"):
         plants.register(plants.PlantEntry("discrete", "mine", factory="x:y"))
 

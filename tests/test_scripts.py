@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import subprocess
 import sys
+from pathlib import Path
 
 import exoctl
 from conftest import REPO
@@ -85,3 +86,32 @@ def test_mutants_report_fails_on_an_unlisted_survivor(tmp_path) -> None:
     listed = "crates/exo-core/src/limits.rs: replace ActuatorLimits::is_none -> bool with false"
     docs.write_text(f"| `{listed}` | equivalent because ... |\n", encoding="utf-8")
     assert report().returncode == 0
+
+
+def test_mutants_report_counts_a_mutant_caught_by_the_other_pass(tmp_path) -> None:
+    # The std pass does not compile the no_std backend (and the other way round): a mutant
+    # there is missed by one pass and caught by the other, at the same line and column.
+    std, no_std = tmp_path / "std" / "mutants.out", tmp_path / "no-std" / "mutants.out"
+    libm_exp = "crates/exo-core/src/math.rs:68:9: replace backend::exp -> f64 with 0.0"
+    std_exp = "crates/exo-core/src/math.rs:23:9: replace backend::exp -> f64 with 0.0"
+    for out, caught, missed in ((std, std_exp, libm_exp), (no_std, libm_exp, std_exp)):
+        out.mkdir(parents=True)
+        (out / "caught.txt").write_text(caught + "\n", encoding="utf-8")
+        (out / "missed.txt").write_text(missed + "\n", encoding="utf-8")
+    docs = tmp_path / "testing.md"
+    docs.write_text("| mutant | why |\n", encoding="utf-8")
+
+    def report(*outs: Path) -> subprocess.CompletedProcess[str]:
+        args = [str(o.parent) for o in outs]
+        return subprocess.run(
+            [sys.executable, str(SCRIPTS / "_mutants_report.py"), *args, str(docs)],
+            capture_output=True,
+            text=True,
+        )
+
+    assert report(std, no_std).returncode == 0
+    # Alone, each pass leaves the other backend's mutant unexplained; the same description
+    # at another line does not count as caught.
+    alone = report(std)
+    assert alone.returncode == 1
+    assert f"not caught and not listed in {docs}: {libm_exp}" in alone.stdout

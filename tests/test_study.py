@@ -241,6 +241,11 @@ def test_other_bad_study_files(tmp_path: Path) -> None:
         "[study]\nsamples = 3\n[[factors]]\nfield = 'params.q_c'\nsobol = [1, 2]\n": "power of 2",
         "[study]\nkeep_traces = 1\nkeep_traces_by = 'best:rmse'\n": "keep_traces_by",
         "[study\n": "invalid TOML",
+        # The name is the default output directory's: never "..", "." or over-long.
+        "[study]\nname = '..'\n": "name must be 1-100 letters",
+        "[study]\nname = '.'\n": "name must be 1-100 letters",
+        "[study]\nname = '-rf'\n": "name must be 1-100 letters",
+        f"[study]\nname = '{'a' * 101}'\n": "name must be 1-100 letters",
     }
     for text, match in cases.items():
         with pytest.raises(exoctl.ConfigError, match=match):

@@ -215,6 +215,11 @@ def test_a_failed_candidate_counts_as_worst_end_to_end(tmp_path: Path) -> None:
             "[tune] trials = 1,000,000,000,000 on 1 training conditions are "
             "1,000,000,000,000 runs per controller, more than a study's bound of 10,000,000",
         ),
+        # The name is the default output directory's, as a study's.
+        (
+            '[tune]\nname = ".."\n[space.csmc]\nq_c = {low = 1, high = 2}\n',
+            "[tune] name must be 1-100 letters, digits",
+        ),
     ],
 )
 def test_bad_tune_files_are_config_errors_naming_file_and_field(

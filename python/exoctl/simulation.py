@@ -50,6 +50,10 @@ def _file_version(path: str | None) -> tuple[int, int] | None:
     return (st.st_mtime_ns, st.st_size)
 
 
+#: The largest spacing of doubles allowed near ``start + duration``, as a fraction of dt.
+START_RESOLUTION = 1e-6
+
+
 @functools.lru_cache(maxsize=32)
 def _reference(
     spec: ReferenceSpec, dt: float, steps: int, version: tuple[int, int] | None, start: float
@@ -82,12 +86,23 @@ def reference_for(scenario: Scenario, *, start: float = 0.0) -> _core.Reference:
     Raises
     ------
     ConfigError
-        If the reference file is invalid or cannot support the harmonic count.
+        If the reference file is invalid or cannot support the harmonic count, or
+        ``|start|`` is so large that ``start + t_k`` no longer resolves ``dt``
+        (:data:`START_RESOLUTION`).
     OSError
         If the reference file cannot be read.
     """
     spec = scenario.reference
     start = _validate.real("start", start)
+    # t_k = start + k dt must still resolve the time step: a start so far out that the
+    # spacing of doubles there is coarse would freeze or jitter the reference silently.
+    latest = START_RESOLUTION * scenario.dt / np.finfo(np.float64).eps - scenario.duration
+    if not abs(start) <= latest:
+        raise _validate.config_error(
+            f"start = {start!r} s is too far from 0: times start + k*dt would not resolve "
+            f"dt = {scenario.dt!r} s to {START_RESOLUTION:g} of it; keep |start| <= "
+            f"{latest:.4g} s (a phase within the stride is enough: the reference repeats)"
+        )
     return _reference(spec, scenario.dt, scenario.n_steps, _file_version(spec.path), start)
 
 

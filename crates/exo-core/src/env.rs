@@ -288,10 +288,10 @@ impl EnvBatch {
     /// `count` environments over `jobs`, each reset to job 0.
     ///
     /// # Errors
-    /// [`Error::InvalidLength`] for no jobs or no environments; [`Error::InvalidParam`]
-    /// for a job without a built-in plant, a job with sensors, delay or motor dynamics
+    /// [`Error::InvalidLength`] for no jobs or no environments; [`Error::InvalidSetting`]
+    /// for a job without a built-in plant or a job with sensors, delay or motor dynamics
     /// (the environments see the exact state and drive ideal motors; joint friction of
-    /// the plant is kept), or an invalid reward; a controller's
+    /// the plant is kept); [`Error::InvalidParam`] for an invalid reward; a controller's
     /// construction errors; the stop at step 0 of job 0 (its `x(0)` outside its joint
     /// range).
     pub fn new(jobs: Vec<Job>, count: usize, config: EnvConfig) -> Result<Self, Error> {
@@ -305,9 +305,8 @@ impl EnvBatch {
         for job in &jobs {
             job.builtin_plant()?;
             if !job.realism().controller_side_is_ideal() {
-                return Err(Error::InvalidParam {
+                return Err(Error::InvalidSetting {
                     name: "sensing",
-                    value: f64::NAN,
                     expected: "ideal sensing and actuation in an environment (the agent \
                                sees the exact state; joint friction is supported)",
                 });
@@ -847,7 +846,7 @@ mod tests {
         for realism in [encoders, delay] {
             assert!(matches!(
                 EnvBatch::new(vec![with(realism)], 1, config(ActionMode::Torque)),
-                Err(Error::InvalidParam {
+                Err(Error::InvalidSetting {
                     name: "sensing",
                     ..
                 })

@@ -20,6 +20,14 @@ pub enum Error {
         /// The allowed range, in words.
         expected: &'static str,
     },
+    /// A setting that is wrong with what it is combined with, or missing: there is no one
+    /// value to show (a joint limit without its pair, friction with a plant of its own).
+    InvalidSetting {
+        /// Parameter name as it appears in the API and in scenario files.
+        name: &'static str,
+        /// What is required, in words.
+        expected: &'static str,
+    },
     /// A buffer or series has the wrong length.
     InvalidLength {
         /// What was measured.
@@ -128,6 +136,9 @@ impl fmt::Display for Error {
                 "invalid parameter `{name}` = {}: expected {expected}",
                 Num(*value)
             ),
+            Error::InvalidSetting { name, expected } => {
+                write!(f, "invalid parameter `{name}`: expected {expected}")
+            }
             Error::InvalidLength {
                 name,
                 len,

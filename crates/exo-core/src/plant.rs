@@ -48,7 +48,8 @@ impl Disturbance {
     /// `frequency` is used by `sin_time` only, `amplitude` by all but `none`.
     ///
     /// # Errors
-    /// [`Error::UnknownName`] for any other name, or the errors of [`Disturbance::validate`].
+    /// [`Error::UnknownName`] for any other name; [`Error::InvalidSetting`] for `table` (its
+    /// samples come from [`Disturbance::table`]); or the errors of [`Disturbance::validate`].
     pub fn from_name(name: &str, amplitude: f64, frequency: f64) -> Result<Self, Error> {
         let d = match name {
             "none" => Self::None,
@@ -58,9 +59,8 @@ impl Disturbance {
                 frequency,
             },
             "table" => {
-                return Err(Error::InvalidParam {
+                return Err(Error::InvalidSetting {
                     name: "disturbance",
-                    value: f64::NAN,
                     expected: "samples for a `table` disturbance (Disturbance::table)",
                 });
             }

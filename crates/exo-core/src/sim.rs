@@ -79,7 +79,7 @@ impl Safety {
     /// rate limit is none; the joint range needs both bounds or neither.
     ///
     /// # Errors
-    /// [`Error::InvalidParam`] for one joint bound without the other, and the errors of
+    /// [`Error::InvalidSetting`] for one joint bound without the other, and the errors of
     /// [`Safety::validate`].
     pub fn from_parts(
         max_torque: Option<[f64; 2]>,
@@ -91,13 +91,12 @@ impl Safety {
             (Some(min), Some(max)) => Some(JointRange { min, max }),
             (None, None) => None,
             (min, _) => {
-                return Err(Error::InvalidParam {
+                return Err(Error::InvalidSetting {
                     name: if min.is_some() {
                         "joint_max"
                     } else {
                         "joint_min"
                     },
-                    value: f64::NAN,
                     expected: "joint_min and joint_max given together (or neither)",
                 });
             }
@@ -902,16 +901,15 @@ impl Job {
     /// The job's built-in plant.
     ///
     /// # Errors
-    /// [`Error::InvalidParam`] (`plant`) when the scenario has none.
+    /// [`Error::InvalidSetting`] (`plant`) when the scenario has none.
     pub fn builtin_plant(&self) -> Result<BuiltinPlant, Error> {
         let sc = &self.scenario;
         match sc.plant {
             Some(kind) => {
                 BuiltinPlant::new(kind, sc.true_leg, sc.dt)?.with_load(self.realism.joints)
             }
-            None => Err(Error::InvalidParam {
+            None => Err(Error::InvalidSetting {
                 name: "plant",
-                value: f64::NAN,
                 expected: "a plant object for a scenario without a built-in plant",
             }),
         }
@@ -922,7 +920,9 @@ impl Job {
     /// the same numbers, on any thread.
     ///
     /// # Errors
-    /// As [`run`], and [`Job::controller`], [`Job::builtin_plant`].
+    /// As [`run`], and [`Job::controller`], [`Job::builtin_plant`];
+    /// [`Error::InvalidSetting`] (`joints`) for joint friction or passive torques with a
+    /// plant of its own.
     pub fn run<R: Recorder + ?Sized>(
         &self,
         recorder: &mut R,
@@ -954,9 +954,8 @@ impl Job {
         };
         match options.plant {
             // Another plant models its own joints: friction given here would be ignored.
-            Some(_) if !self.realism.joints.is_none() => Err(Error::InvalidParam {
+            Some(_) if !self.realism.joints.is_none() => Err(Error::InvalidSetting {
                 name: "joints",
-                value: f64::NAN,
                 expected: "no joint friction or passive torques with a plant of its own \
                            (they apply to the built-in plants only)",
             }),

@@ -354,7 +354,10 @@ fn joint_load_is_refused_on_an_external_plant() {
             watch: None,
         },
     );
-    assert!(matches!(r, Err(Error::InvalidParam { name: "joints", .. })));
+    assert!(matches!(
+        r,
+        Err(Error::InvalidSetting { name: "joints", .. })
+    ));
     // On its own built-in plant it runs.
     common::run_job(&job).1.unwrap();
 }

@@ -249,7 +249,7 @@ fn a_given_plant_runs_the_same_loop_and_its_failure_keeps_the_partial_trace() {
     let external = common::job(sc, Safety::NONE, &reference);
     assert!(matches!(
         external.run(&mut (), RunOptions::default()),
-        Err(Error::InvalidParam { name: "plant", .. })
+        Err(Error::InvalidSetting { name: "plant", .. })
     ));
 }
 

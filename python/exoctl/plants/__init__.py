@@ -23,7 +23,7 @@ from typing import TYPE_CHECKING, Any, Protocol
 import numpy as np
 from numpy.typing import NDArray
 
-from exoctl import _core
+from exoctl import _core, _validate
 from exoctl._validate import config_error
 
 if TYPE_CHECKING:
@@ -126,7 +126,12 @@ def get(name: str) -> PlantEntry:
         return _REGISTRY[name]
     except (KeyError, TypeError):
         listed = ", ".join(repr(n) for n in _REGISTRY)
-        raise config_error(f"unknown plant {str(name)[:80]!r}: expected one of {listed}") from None
+        if not isinstance(name, str):
+            raise config_error(
+                f"plant must be a plant's name, got {_validate.shown(name)}"
+                f" ({type(name).__name__}): expected one of {listed}"
+            ) from None
+        raise config_error(f"unknown plant {name[:80]!r}: expected one of {listed}") from None
 
 
 _CORE_DESCRIPTIONS = {

@@ -74,6 +74,24 @@ STRUCTURED_KINDS = ("grid", "choice", "zip", "replicates")
 DRAWN_KINDS = ("uniform", "normal", "lognormal", "lhs", "sobol")
 _KINDS = STRUCTURED_KINDS + DRAWN_KINDS
 _FACTOR_KEYS = ("field", "fields", "truncate", "labels", *_KINDS)
+#: The longest study name (it names the default output directory).
+MAX_NAME = 100
+_NAME = re.compile(rf"[A-Za-z0-9_][A-Za-z0-9_.-]{{0,{MAX_NAME - 1}}}")
+
+
+def check_name(name: Any, where: str) -> None:
+    """Refuse a study or tuning name that cannot name its output directory safely.
+
+    The name is the default output directory's (beside the file), so no ``.``, ``..``,
+    leading ``-`` or a name longer than :data:`MAX_NAME`.
+    """
+    if not isinstance(name, str) or not _NAME.fullmatch(name):
+        raise ValueError(
+            f"{where} must be 1-{MAX_NAME} letters, digits, '_', '.', '-', starting with a"
+            f" letter, digit or '_': {shown(name)}"
+        )
+
+
 _STUDY_KEYS = ("name", "seed", "samples", "chunk_size", "keep_traces", "keep_traces_by")
 _PATH_PART = re.compile(r"^([A-Za-z_][A-Za-z0-9_]*)(?:\[(\d+)\])?$")
 
@@ -599,10 +617,7 @@ class Study:
                 f"[study] unknown key {shown(bad[0])} (allowed: {', '.join(_STUDY_KEYS)})"
             )
         self.name = study.get("name", Path(self.source).stem if self.path else "study")
-        if not isinstance(self.name, str) or not re.fullmatch(r"[A-Za-z0-9_.-]+", self.name):
-            raise ValueError(
-                f"[study] name must be letters, digits, '_', '.', '-': {shown(self.name)}"
-            )
+        check_name(self.name, "[study] name")
         self.seed = _int(study.get("seed", 0), "[study] seed", 0)
         self.chunk_size = _int(study.get("chunk_size", 256), "[study] chunk_size", 1)
         self.keep_traces = _int(study.get("keep_traces", 0), "[study] keep_traces", 0)

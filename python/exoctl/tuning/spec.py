@@ -27,7 +27,7 @@ from typing import Any
 from exoctl._io import read_toml_text
 from exoctl._validate import config_error, shown
 from exoctl.scenario import CONTROLLERS, Scenario
-from exoctl.study.spec import DRAWN_KINDS, MAX_RUNS, Study, apply_path
+from exoctl.study.spec import DRAWN_KINDS, MAX_RUNS, Study, apply_path, check_name
 
 __all__ = ["OBJECTIVE_TERMS", "SAMPLERS", "ConditionSet", "Gain", "Objective", "TuneSpec"]
 
@@ -230,10 +230,7 @@ class TuneSpec:
         tune = _table(data, "tune")
         _unknown(tune, _TUNE_KEYS, "[tune]")
         self.name = tune.get("name", Path(self.source).stem if self.path else "tune")
-        if not isinstance(self.name, str) or not re.fullmatch(r"[A-Za-z0-9_.-]+", self.name):
-            raise ValueError(
-                f"[tune] name must be letters, digits, '_', '.', '-': {shown(self.name)}"
-            )
+        check_name(self.name, "[tune] name")
         given_seed = tune.get("seed", 0) if seed is None else seed
         self.seed = _int(given_seed, "seed" if seed is not None else "[tune] seed", 0)
         given = tune.get("trials", 32) if trials is None else trials
