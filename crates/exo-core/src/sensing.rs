@@ -412,20 +412,36 @@ mod tests {
     fn gaussian_pairs_have_unit_variance_and_repeat_per_seed() {
         let mut g = Gaussian::new(7);
         let n = 20_000;
-        let (mut sum, mut sq) = (0.0, 0.0);
+        let (mut sum, mut sq, mut fourth, mut within) = (0.0, 0.0, 0.0, 0usize);
         for _ in 0..n {
             for v in g.pair() {
                 sum += v;
                 sq += v * v;
+                fourth += v * v * v * v;
+                within += usize::from(v.abs() < 1.0);
             }
         }
-        let m = sum / (2 * n) as f64;
-        let var = sq / (2 * n) as f64 - m * m;
+        let count = (2 * n) as f64;
+        let m = sum / count;
+        let var = sq / count - m * m;
         // 4 standard errors of the mean and of the variance for 4e4 samples.
         assert!(m.abs() < 4.0 / 200.0, "mean {m}");
         assert!(
             (var - 1.0).abs() < 4.0 * (2.0f64 / 4e4).sqrt(),
             "variance {var}"
+        );
+        // The shape, not only the variance: a constant radius (√2 cos φ) has variance 1
+        // too, but E z⁴ = 1.5 and P(|z| < 1) = 0.5. Normal: 3 and 0.6827, to 4 standard
+        // errors (√(96/4e4) and √(0.68·0.32/4e4)).
+        let kurtosis = fourth / count;
+        assert!(
+            (kurtosis - 3.0).abs() < 4.0 * (96.0f64 / 4e4).sqrt(),
+            "E z^4 {kurtosis}"
+        );
+        let p1 = within as f64 / count;
+        assert!(
+            (p1 - 0.6827).abs() < 4.0 * (0.2171f64 / 4e4).sqrt(),
+            "P(|z|<1) {p1}"
         );
         let first = Gaussian::new(7).pair();
         g.reset();
