@@ -16,7 +16,11 @@ per second of each:
   output directory;
 - ``study ray (2 nodes)``: the same on a two-node Ray cluster started here on 127.0.0.1
   (``ray.cluster_utils.Cluster``, one CPU per node; cluster start-up not timed), if Ray
-  is installed.
+  is installed. Each ``run_study`` call connects to the cluster as a new Ray job, whose
+  worker processes start and import exoctl: a cost per study, not per run. So both study
+  paths also run a design of ``--small`` runs, and the script reports each one's fixed
+  cost and its marginal throughput, ``(runs - small) / (t(runs) - t(small))``, beside the
+  plain rate.
 
 The paths alternate over ``--rounds`` rounds and the median time of each is kept. Then
 ``exoctl.simulate`` of the design's first scenario is timed alone (``--single`` calls
@@ -136,9 +140,18 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--controller", default="afoftsmc", choices=exoctl.scenario.CONTROLLERS)
     parser.add_argument("--no-ray", action="store_true", help="skip the Ray measurement")
     parser.add_argument("--single", type=int, default=50, help="exoctl.simulate calls timed")
+    parser.add_argument(
+        "--small",
+        type=int,
+        default=256,
+        help="runs of the second, small study design (fixed cost and marginal throughput)",
+    )
     parser.add_argument("--json", action="store_true")
     args = parser.parse_args(argv)
     study = design(args.runs, args.chunk, args.controller)
+    small = design(args.small, args.chunk, args.controller)
+    if not 0 < args.small < args.runs:
+        parser.error("--small must be between 0 and --runs")
     timed_study(design(2, 2, args.controller))  # warm-up: first imports (pyarrow, pandas)
     scenarios = scenarios_of(study)
     jobs = [job_for(sc) for sc in scenarios]
@@ -149,6 +162,7 @@ def main(argv: list[str] | None = None) -> int:
             lambda s: exoctl.simulate_batch(s, on_error="return"), scenarios, args.chunk
         ),
         "study local": lambda: timed_study(study),
+        "study local (small)": lambda: timed_study(small),
     }
     cluster = None
     if not args.no_ray:
@@ -168,6 +182,7 @@ def main(argv: list[str] | None = None) -> int:
             paths["study ray (2 nodes)"] = lambda: timed_study(
                 study, backend="ray", address=address
             )
+            paths["study ray (small)"] = lambda: timed_study(small, backend="ray", address=address)
     # Rounds alternate the paths, so that a change of machine load hits them alike.
     times: dict[str, list[float]] = {name: [] for name in paths}
     # CPU seconds of this process (every thread; the core's batch threads included): what
@@ -187,7 +202,19 @@ def main(argv: list[str] | None = None) -> int:
             if ray.is_initialized():
                 ray.shutdown()
             cluster.shutdown()
-    rates = {name: args.runs / statistics.median(t) for name, t in times.items()}
+    medians = {name: statistics.median(t) for name, t in times.items()}
+    sizes = {name: args.small if name.endswith("(small)") else args.runs for name in paths}
+    rates = {name: sizes[name] / t for name, t in medians.items()}
+    # t = fixed + runs / marginal, from the two sizes' medians.
+    marginal, fixed = {}, {}
+    for big, little in (
+        ("study local", "study local (small)"),
+        ("study ray (2 nodes)", "study ray (small)"),
+    ):
+        if big in medians:
+            slope = (medians[big] - medians[little]) / (args.runs - args.small)
+            marginal[big] = 1.0 / slope if slope > 0 else float("inf")
+            fixed[big] = medians[little] - args.small * slope
     single = single_run_ms(scenarios[0], args.single)
     layer = python_layer(study, scenarios[0])
     ratios = {
@@ -196,13 +223,18 @@ def main(argv: list[str] | None = None) -> int:
     }
     if "study ray (2 nodes)" in rates:
         ratios["study ray / study local"] = rates["study ray (2 nodes)"] / rates["study local"]
-    cpu_ms = {name: 1e3 * statistics.median(c) / args.runs for name, c in cpu.items()}
+        ratios["marginal: study ray / study local"] = (
+            marginal["study ray (2 nodes)"] / marginal["study local"]
+        )
+    cpu_ms = {name: 1e3 * statistics.median(c) / sizes[name] for name, c in cpu.items()}
     ratios["CPU: core metrics / study local"] = cpu_ms["core metrics"] / cpu_ms["study local"]
     if args.json:
         doc = {
             "runs_per_second": rates,
             "cpu_ms_per_run": cpu_ms,
             "ratios": ratios,
+            "marginal_runs_per_second": marginal,
+            "fixed_seconds": fixed,
             "simulate_ms": single,
             "python_layer_us": layer,
         }
@@ -216,6 +248,11 @@ def main(argv: list[str] | None = None) -> int:
     for name, rate in rates.items():
         cost = f"   {cpu_ms[name]:6.3f} CPU ms/run" if name in cpu_ms else ""
         print(f"{name:<22} {rate:8.0f} runs/s{cost}")
+    for name in marginal:
+        print(
+            f"{name:<22} {marginal[name]:8.0f} runs/s marginal, fixed cost"
+            f" {fixed[name]:6.2f} s per study ({args.small} and {args.runs} runs)"
+        )
     for name, ratio in ratios.items():
         print(f"{name:<32} {ratio:6.1%}")
     print(f"exoctl.simulate, one run   {single:6.2f} ms (median of {args.single})")

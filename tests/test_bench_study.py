@@ -30,8 +30,11 @@ def _json(script: str, *args: str) -> dict[str, Any]:
 
 
 def test_bench_study_reports_every_path_and_ratio() -> None:
-    doc = _json("bench_study.py", "--runs", "8", "--chunk", "4", "--rounds", "1", "--no-ray")
+    doc = _json(
+        "bench_study.py", "--runs", "8", "--small", "4", "--chunk", "4", "--rounds", "1", "--no-ray"
+    )
     doc_paths = {"core traces", "core metrics", "simulate_batch", "study local"}
+    doc_paths.add("study local (small)")
     assert set(doc["runs_per_second"]) == doc_paths
     assert all(v > 0 for v in doc["runs_per_second"].values())
     assert set(doc["ratios"]) == {
@@ -50,6 +53,10 @@ def test_bench_study_reports_every_path_and_ratio() -> None:
         "exoctl.simulate(scenario)",
     }
     assert all(v > 0 for v in layer.values())
+    # The study's fixed cost and marginal rate from its two sizes (a rate, or infinite
+    # when the small design happened to take longer on a noisy machine).
+    assert set(doc["marginal_runs_per_second"]) == set(doc["fixed_seconds"]) == {"study local"}
+    assert doc["marginal_runs_per_second"]["study local"] > 0
 
 
 def test_bench_study_memory_reports_the_peak_of_a_child() -> None:
