@@ -174,6 +174,14 @@ def test_every_factor_kind() -> None:
     assert doc["initial_error"][:2] == [rows[9]["initial_error[0]"], rows[9]["initial_error[1]"]]
     assert doc["true_leg"]["scale"]["length"] == rows[9]["true_leg.scale.length"]
     assert doc["leg"].get("scale") is None  # the nominal leg is unchanged
+    # Each run's document copies the tables its factors set; the base stays as it was.
+    base = json.dumps(study.base.to_dict(), sort_keys=True)
+    other_row = next(r for r in rows if r["initial_error[1]"] != rows[9]["initial_error[1]"])
+    other = study.run_doc(other_row)
+    assert other["initial_error"] is not doc["initial_error"]
+    assert other["initial_error"] != doc["initial_error"]
+    assert json.dumps(study.base.to_dict(), sort_keys=True) == base
+    assert json.dumps(study._doc, sort_keys=True) == base
 
 
 def test_sobol_design_is_saltelli_layout() -> None:

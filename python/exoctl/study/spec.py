@@ -30,6 +30,7 @@ from __future__ import annotations
 
 import dataclasses
 import difflib
+import functools
 import hashlib
 import json
 import math
@@ -163,14 +164,16 @@ def scenario_hash(doc: Mapping[str, Any]) -> str:
 # --------------------------------------------------------------------------- field paths
 
 
-def _parse_path(path: str) -> list[tuple[str, int | None]]:
+@functools.lru_cache(maxsize=1024)
+def _parse_path(path: str) -> tuple[tuple[str, int | None], ...]:
+    # Cached: a study parses its few factor paths twice per run (plan and chunk).
     parts = []
     for part in path.split("."):
         m = _PATH_PART.match(part)
         if m is None:
             raise ValueError(f"malformed field path {shown(path)}")
         parts.append((m.group(1), None if m.group(2) is None else int(m.group(2))))
-    return parts
+    return tuple(parts)
 
 
 def _template(base: Mapping[str, Any]) -> dict[str, Any]:
@@ -648,6 +651,9 @@ class Study:
         if len(designs) > 1:
             raise ValueError("a study holds lhs or sobol factors, not both")
         self.factors = tuple(factors)
+        # The base document's top-level tables the factors set: a run's document copies
+        # these and shares the others with the base (nothing downstream writes to them).
+        self._touched = tuple(dict.fromkeys(_parse_path(p)[0][0] for p in seen))
         self._check_levels(factors)
         drawn = [f for f in factors if not f.structured]
         given = study.get("samples") if samples is None else samples
@@ -916,7 +922,10 @@ class Study:
 
     def run_doc(self, values: Mapping[str, Value]) -> dict[str, Any]:
         """The scenario document of a run with factor columns `values`."""
-        doc: dict[str, Any] = _copy(self._doc)
+        doc: dict[str, Any] = dict(self._doc)
+        for key in self._touched:
+            if key in doc:
+                doc[key] = _copy(doc[key])
         fields = [k for k in values if k != "replicate"]
         self._set(doc, fields, [values[k] for k in fields])
         return doc
