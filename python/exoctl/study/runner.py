@@ -41,7 +41,7 @@ from exoctl.study.engine import (
     SCHEMA,
     Column,
     Prepared,
-    execute,
+    execute_on_one_cpu,
     finish,
     prepare,
 )
@@ -154,7 +154,7 @@ def _ray(tasks: Iterable[_Task], address: str | None) -> Iterator[tuple[_Task, d
                 log_to_driver=False,
             )
     # One task per CPU Ray schedules, so the core's batch in it gets one thread.
-    remote = ray.remote(num_cpus=1, runtime_env={"env_vars": {"RAYON_NUM_THREADS": "1"}})(execute)
+    remote = ray.remote(num_cpus=1)(execute_on_one_cpu)
     inflight: dict[Any, _Task] = {}
     try:
         todo = iter(tasks)
