@@ -135,8 +135,8 @@ pub fn sgn(x: f64) -> f64 {
     } else if x < 0.0 {
         -1.0
     } else {
-        // 0.0 for ±0, NaN for NaN.
-        x * 0.0
+        // x itself: ±0 for ±0, NaN for NaN.
+        x
     }
 }
 
@@ -242,6 +242,8 @@ mod tests {
     fn sgn_of_zero_is_zero() {
         assert_eq!(sgn(0.0), 0.0);
         assert_eq!(sgn(-0.0), 0.0);
+        // Zero keeps its sign, as it always has (x * 0.0 before): results are unchanged.
+        assert!(sgn(-0.0).is_sign_negative() && sgn(0.0).is_sign_positive());
         assert_eq!(sgn(2.0), 1.0);
         assert_eq!(sgn(-1e-300), -1.0);
         assert!(sgn(f64::NAN).is_nan());
