@@ -291,3 +291,30 @@ proptest! {
         }
     }
 }
+
+/// The number of exponentials is the kernel's cost per step; the step rule in `ln t` is
+/// chosen as the largest that keeps the weights accurate. These counts are the ones
+/// BENCHMARKS.md shows (`--test soe -- --nocapture` prints them): a change to the rule
+/// that keeps the accuracy but costs more exponentials must be a deliberate one.
+#[test]
+fn exponential_counts_are_the_documented_ones() {
+    let documented = [
+        (-1.9, 100_000, 42),
+        (-1.9, 1_000_000, 47),
+        (-1.7, 100, 26),
+        (-1.7, 1000, 31),
+        (-1.7, 100_000, 42),
+        (-1.7, 1_000_000, 47),
+        (-1.0, 100_000, 0),
+        (-0.5, 100_000, 44),
+        (-0.5, 1_000_000, 49),
+        (0.3, 100_000, 48),
+        (0.3, 1_000_000, 54),
+        (0.9, 100_000, 53),
+        (0.9, 1_000_000, 59),
+    ];
+    for (lambda, memory, count) in documented {
+        let op = SoeOperator::<1>::new(lambda, memory, H).unwrap();
+        assert_eq!(op.exponentials(), count, "λ={lambda} L={memory}");
+    }
+}
