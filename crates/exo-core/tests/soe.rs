@@ -318,3 +318,30 @@ fn exponential_counts_are_the_documented_ones() {
         assert_eq!(op.exponentials(), count, "λ={lambda} L={memory}");
     }
 }
+
+/// `value` is what the latest `push` returned, and `max_weight_error` is the worst
+/// relative error of the compressed weights, recomputed here from `weight` and the exact
+/// GL weights (0 with no compressed lag).
+#[test]
+fn value_and_weight_error_report_the_operator() {
+    let mut op = SoeOperator::<2>::new(-0.7, 500, H).unwrap();
+    let mut last = [0.0; 2];
+    for k in 0..600 {
+        last = op.push([k as f64 * 1e-3, 1.0]);
+    }
+    assert!(last[0] != 0.0 && last[1] != 0.0);
+    assert_eq!(op.value(), last);
+    let n0 = exo_core::fractional::DEFAULT_SOE_WINDOW;
+    for (lambda, memory) in [(-0.7, 500), (0.3, 2000), (-1.7, n0), (-0.7, n0 + 1)] {
+        let op = SoeOperator::<1>::new(lambda, memory, H).unwrap();
+        let w = gl_weights(lambda, memory).unwrap();
+        let want = (op.window()..=memory)
+            .map(|j| (op.weight(j) - w[j]).abs() / w[j].abs())
+            .fold(0.0, f64::max);
+        println!("λ={lambda} L={memory}: {want:e}");
+        assert!(want > 0.0, "λ={lambda} L={memory}");
+        assert_eq!(op.max_weight_error(), want, "λ={lambda} L={memory}");
+    }
+    let short = SoeOperator::<1>::new(-0.7, n0 - 1, H).unwrap();
+    assert_eq!(short.max_weight_error(), 0.0);
+}
