@@ -53,6 +53,33 @@ def test_accepts_numpy_arrays_and_tuples() -> None:
     assert a == b
 
 
+def test_samples_that_are_not_four_reals_are_config_errors() -> None:
+    ctrl = exoctl.Controller("afoftsmc")
+    z = np.zeros(4)
+    before = ctrl.__getstate__()
+    cases = [
+        ([True] * 4, "expected a real number, got True"),
+        (np.ones(4, dtype=complex), "expected a real number, got np.complex128"),
+        (np.zeros(5), "must be a sequence of 4 real numbers"),
+        (np.zeros((2, 2)), "must be a sequence of 4 real numbers"),
+        (["0"] * 4, "expected a real number, got '0'"),
+        ([None] * 4, "expected a real number, got None"),
+        (np.array(0.0), "must be a sequence of 4 real numbers"),
+        ("abcd", "must be a sequence of 4 real numbers"),
+    ]
+    for bad, message in cases:
+        for position, name in enumerate(("x", "x_ref", "x_ref_next")):
+            args = [z, z, z]
+            args[position] = bad
+            with pytest.raises(exoctl.ConfigError, match=f"^`{name}`") as info:
+                ctrl.step(*args)
+            assert message in str(info.value)
+    assert ctrl.__getstate__() == before
+    # Any real dtype and NumPy scalars are numbers: float32, int and np.float64 items.
+    a = ctrl.step(np.zeros(4, np.float32), [0, 0, 0, 0], [np.float64(0.0)] * 4)
+    assert a == exoctl.Controller("afoftsmc").step(z, z, z)
+
+
 def test_bad_construction_raises_config_error() -> None:
     with pytest.raises(exoctl.ConfigError, match="unknown controller `pid`"):
         exoctl.Controller("pid")
@@ -60,7 +87,7 @@ def test_bad_construction_raises_config_error() -> None:
         exoctl.Controller("afoftsmc", params={"memory": 0})
     with pytest.raises(exoctl.ConfigError, match="`dt`"):
         exoctl.Controller("csmc", dt=-1.0)
-    with pytest.raises(ValueError, match="length 4"):
+    with pytest.raises(exoctl.ConfigError, match="sequence of 4 real numbers"):
         exoctl.Controller("csmc").step([0.0] * 3, [0.0] * 4, [0.0] * 4)
 
 
@@ -100,7 +127,9 @@ def test_a_non_finite_sample_is_refused_and_changes_nothing(
 ) -> None:
     clean = exoctl.Controller(name, params=params)
     dirty = exoctl.Controller(name, params=params)
-    kinds = [(i, c, v) for v in (math.nan, math.inf, -math.inf) for i in range(3) for c in range(4)]
+    # Absurd finite values too: beyond ±1e6 (MAX_SAMPLE) they would overflow the laws.
+    values = (math.nan, math.inf, -math.inf, 1e300, -1.0000001e6)
+    kinds = [(i, c, v) for v in values for i in range(3) for c in range(4)]
     for k, sample in enumerate(samples[:600]):
         if k % 5 == 2:
             which, component, value = kinds[(k // 5) % len(kinds)]

@@ -104,8 +104,8 @@ class DivergenceError(ExoError):
     partial: dict[str, _Array]
 
 class NonFiniteInputError(ExoError, ValueError):
-    """``Controller.step`` refused a sample with a NaN or infinite component; the
-    controller is unchanged."""
+    """``Controller.step`` refused a sample with a component that is NaN, infinite or
+    beyond ±1e6 (``MAX_SAMPLE``); the controller is unchanged."""
 
     input: str
     component: int
@@ -201,8 +201,9 @@ class Controller:
     def step(
         self, x: Sequence[float], x_ref: Sequence[float], x_ref_next: Sequence[float]
     ) -> tuple[tuple[float, float], tuple[float, float]]:
-        """One control update; a non-finite sample raises `NonFiniteInputError` and
-        changes nothing."""
+        """One control update from 4 real numbers each (a sequence or a float64 array;
+        anything else is a `ConfigError`); a sample with a component that is not finite or
+        beyond ±1e6 raises `NonFiniteInputError` and changes nothing."""
     def reset(self) -> None: ...
     def __copy__(self) -> Controller: ...
     def __deepcopy__(self, memo: Any, /) -> Controller: ...

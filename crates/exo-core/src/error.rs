@@ -83,13 +83,13 @@ pub enum Error {
         /// Its time in seconds.
         t: f64,
     },
-    /// A controller step was given a non-finite sample (or one whose tracking error
-    /// overflows) and refused it, leaving the controller exactly as it was.
+    /// A controller step was given a sample with a component that is not finite or
+    /// beyond ±[`MAX_SAMPLE`](crate::control::MAX_SAMPLE), and refused it, leaving the
+    /// controller exactly as it was.
     NonFiniteInput {
-        /// `"x"`, `"x_ref"` or `"x_ref_next"`; `"x_ref - x"` or `"x_ref_next - f(x)"` when
-        /// the components are finite but their difference overflows.
+        /// `"x"`, `"x_ref"` or `"x_ref_next"`.
         input: &'static str,
-        /// Component `0..4` of `[q_hip, q_knee, q̇_hip, q̇_knee]` (0..2 for a difference).
+        /// Component `0..4` of `[q_hip, q_knee, q̇_hip, q̇_knee]`.
         component: usize,
         /// The offending value.
         value: f64,
@@ -150,7 +150,7 @@ impl fmt::Display for Error {
             ),
             Error::Diverged { step, t } => write!(
                 f,
-                "simulation diverged at step {step} (t = {t} s): state, torque or sliding variable not finite"
+                "simulation diverged at step {step} (t = {t} s): state, torque or sliding variable not finite, or the state beyond ±1e6 (MAX_SAMPLE)"
             ),
             Error::UnknownName {
                 what,
@@ -178,7 +178,8 @@ impl fmt::Display for Error {
                 value,
             } => write!(
                 f,
-                "non-finite controller input `{input}[{component}]` = {value}: the sample was refused and the controller is unchanged"
+                "controller input `{input}[{component}]` = {}: not finite or beyond ±1e6 (MAX_SAMPLE); the sample was refused and the controller is unchanged",
+                Num(*value)
             ),
             Error::InvalidState {
                 what,

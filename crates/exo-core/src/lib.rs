@@ -69,7 +69,7 @@ pub mod prelude {
     pub use crate::actuation::{ActuationSpec, Actuator, Instrumented};
     pub use crate::control::{
         Afoftsmc, AfoftsmcParams, AnyController, ControlOutput, Controller, ControllerConfig, Csmc,
-        CsmcParams, FractionalAt, Ftsmc, FtsmcLaw, FtsmcParams,
+        CsmcParams, FractionalAt, Ftsmc, FtsmcLaw, FtsmcParams, MAX_SAMPLE,
     };
     pub use crate::discrete::{Affine, DiscreteModel, PAPER_DT};
     pub use crate::fractional::{Fractional, FractionalKernel, GlOperator, SoeOperator};

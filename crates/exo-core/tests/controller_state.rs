@@ -165,49 +165,38 @@ fn timed_passes_refusals_through() {
 }
 
 #[test]
-fn afoftsmc_refuses_an_error_that_overflows() {
-    // Finite but absurd samples whose difference overflows would store ±inf in the memory.
+fn absurd_finite_samples_are_refused_like_non_finite_ones() {
+    // Finite samples near 1e308 would overflow the errors the laws compute and store;
+    // anything beyond ±MAX_SAMPLE is refused, and the bound itself is accepted.
     let s = samples(50);
     let huge = State::from_array([0.0, 1.7e308, 0.0, 0.0]);
     let minus = State::from_array([0.0, -1.7e308, 0.0, 0.0]);
-    // `f(x).q = q + T q̇` overflows, `x_ref - x` does not.
-    let fast = State::from_array([0.0, f64::MAX, 0.0, 1e308]);
+    let fast = State::from_array([0.0, 0.0, 0.0, -1.0000001e6]);
+    let edge = State::from_array([MAX_SAMPLE, -MAX_SAMPLE, MAX_SAMPLE, -MAX_SAMPLE]);
     for (name, cfg) in configs() {
-        let ControllerConfig::Afoftsmc(p) = cfg else {
-            continue;
-        };
         let mut c = build(&cfg);
         for x in &s[..40] {
             c.step(&x[0], &x[1], &x[2]);
         }
         let before = c.snapshot();
-        let err = c.try_step(&huge, &minus, &s[40][2]).unwrap_err();
-        assert!(
-            matches!(
+        for (x, x_ref, input, component, value) in [
+            (&huge, &minus, "x", 1, 1.7e308),
+            (&s[40][0], &minus, "x_ref", 1, -1.7e308),
+            (&s[40][0], &fast, "x_ref", 3, -1.0000001e6),
+        ] {
+            let err = c.try_step(x, x_ref, &s[40][2]).unwrap_err();
+            assert_eq!(
                 err,
                 Error::NonFiniteInput {
-                    input: "x_ref - x",
-                    component: 1,
-                    ..
-                }
-            ),
-            "{name}: {err:?}"
-        );
-        if p.fractional_at == FractionalAt::Next {
-            let err = c.try_step(&fast, &s[40][1], &s[40][2]).unwrap_err();
-            assert!(
-                matches!(
-                    err,
-                    Error::NonFiniteInput {
-                        input: "x_ref_next - f(x)",
-                        component: 1,
-                        ..
-                    }
-                ),
-                "{name}: {err:?}"
+                    input,
+                    component,
+                    value
+                },
+                "{name}"
             );
         }
         assert!(c.snapshot() == before, "{name}");
+        assert!(c.try_step(&edge, &edge, &edge).is_ok(), "{name}");
     }
 }
 
@@ -219,7 +208,7 @@ fn the_message_names_the_input_and_component() {
     let err = c.try_step(&good, &bad, &good).unwrap_err();
     assert_eq!(
         err.to_string(),
-        "non-finite controller input `x_ref[2]` = NaN: the sample was refused and the controller is unchanged"
+        "controller input `x_ref[2]` = NaN: not finite or beyond ±1e6 (MAX_SAMPLE); the sample was refused and the controller is unchanged"
     );
 }
 

@@ -201,6 +201,29 @@ fn reaching_rate_bounds_are_open() {
     );
 }
 
+/// With a period so small that `1 − rT` rounds to 1, the message blames the period,
+/// not a rate that lies inside `(0, 1/T)`; outside it the message gives the range.
+#[test]
+fn a_reaching_factor_lost_to_rounding_blames_the_period() {
+    let message = |rate: f64, dt: f64| match (AfoftsmcParams {
+        sigma: [rate, 0.6],
+        ..AfoftsmcParams::default()
+    })
+    .validate(dt)
+    {
+        Err(Error::InvalidParam {
+            name: "sigma",
+            expected,
+            ..
+        }) => expected,
+        other => panic!("rate {rate}, dt {dt}: {other:?}"),
+    };
+    assert!(message(0.6, 1e-300).contains("the period dt is too small"));
+    assert!(message(0.6, 1e-320).contains("the period dt is too small")); // rT underflows
+    assert!(message(4.0, 0.25).contains("0 < rate < 1/dt"));
+    assert!(message(-1.0, 1e-300).contains("0 < rate < 1/dt"));
+}
+
 #[test]
 fn beta_must_be_a_ratio_of_odd_integers_below_one() {
     assert_eq!(AfoftsmcParams::beta_from_odd_ratio(3, 5).unwrap(), 0.6);

@@ -6,7 +6,7 @@ use exo_core::prelude::*;
 use pyo3::prelude::*;
 use pyo3::types::{PyBytes, PyDict, PyTuple, PyType};
 
-use crate::convert::Real;
+use crate::convert::{Real, reals};
 use crate::errors::{PyExoError, config_error};
 use crate::leg::PyLeg;
 use crate::params::{config_from_dict, config_to_dict};
@@ -127,20 +127,30 @@ impl PyController {
     /// One control update from the measured state `x = [q1, q2, q̇1, q̇2]`, the reference
     /// now and one step ahead; returns `((τ_hip, τ_knee), (s_hip, s_knee))`.
     ///
-    /// A sample with a NaN or infinite component raises `NonFiniteInputError` and leaves
+    /// A sample with a component that is NaN, infinite or beyond ±1e6 (the core's
+    /// `MAX_SAMPLE`) raises `NonFiniteInputError` and leaves
     /// the controller exactly as it was: the next call gives what it would have given
-    /// had the bad sample never been passed.
+    /// had the bad sample never been passed. Each argument is 4 real numbers (a sequence
+    /// or a float64 array); anything else (bools, complex, strings, another length) is a
+    /// `ConfigError`.
     fn step(
         &mut self,
-        x: [f64; 4],
-        x_ref: [f64; 4],
-        x_ref_next: [f64; 4],
-    ) -> Result<(Pair, Pair), PyExoError> {
-        let out = self.inner.try_step(
-            &State::from_array(x),
-            &State::from_array(x_ref),
-            &State::from_array(x_ref_next),
-        )?;
+        py: Python<'_>,
+        x: &Bound<'_, PyAny>,
+        x_ref: &Bound<'_, PyAny>,
+        x_ref_next: &Bound<'_, PyAny>,
+    ) -> PyResult<(Pair, Pair)> {
+        let x = reals::<4>(py, "x", x)?;
+        let x_ref = reals::<4>(py, "x_ref", x_ref)?;
+        let x_ref_next = reals::<4>(py, "x_ref_next", x_ref_next)?;
+        let out = self
+            .inner
+            .try_step(
+                &State::from_array(x),
+                &State::from_array(x_ref),
+                &State::from_array(x_ref_next),
+            )
+            .map_err(PyExoError)?;
         Ok(((out.tau.x, out.tau.y), (out.s.x, out.s.y)))
     }
 

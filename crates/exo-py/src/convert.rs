@@ -4,10 +4,12 @@
 //! period `dt=True` must not become one second. [`Real`] refuses `bool` (and, like
 //! `float()`, complex and strings) and accepts Python and NumPy reals.
 
+use exo_core::Error;
+use numpy::{PyArray1, PyArrayMethods};
 use pyo3::prelude::*;
 use pyo3::types::{PyBool, PyComplex};
 
-use crate::errors::config_error;
+use crate::errors::{PyExoError, config_error};
 
 /// A real number that is not a `bool`.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -56,12 +58,22 @@ pub fn describe(ob: &Borrowed<'_, '_, PyAny>) -> String {
     format!("{cut}{more} ({ty})")
 }
 
-/// `[Real; N]` from any sequence of N reals.
+/// `[Real; N]` from any sequence of N reals (a contiguous float64 array without a copy).
 pub fn reals<const N: usize>(
     py: Python<'_>,
     name: &str,
     ob: &Bound<'_, PyAny>,
 ) -> PyResult<[f64; N]> {
+    // The hot path of hardware loops and environments: no per-item conversion.
+    if let Ok(a) = ob.cast::<PyArray1<f64>>() {
+        if let Ok(ro) = a.try_readonly() {
+            if let Ok(slice) = ro.as_slice() {
+                if let Ok(out) = <[f64; N]>::try_from(slice) {
+                    return Ok(out);
+                }
+            }
+        }
+    }
     let wrong = || {
         config_error(
             py,
@@ -114,6 +126,42 @@ impl<'a, 'py> FromPyObject<'a, 'py> for Count {
         }
         // `__index__` accepts Python and NumPy integers only.
         let index = ob.call_method0("__index__").map_err(|_| refuse())?;
-        index.extract::<u64>().map(Self).map_err(|_| refuse())
+        index.extract::<u64>().map(Self).map_err(|_| {
+            if index.lt(0).unwrap_or(true) {
+                refuse()
+            } else {
+                // Non-negative, so the trouble is its size: say so, not "non-negative".
+                config_error(
+                    py,
+                    format!("expected an integer below 2^64, got {}", describe(&ob)),
+                )
+            }
+        })
     }
+}
+
+/// `v` for one of the core's `u32` fields, whose rule is `validate`. A value above
+/// `u32::MAX` gets the core's refusal of `u32::MAX`, quoting `v` itself (saturating
+/// alone quoted 4294967295 for 2^40).
+pub fn to_u32(v: u64, validate: impl Fn(u32) -> Result<(), Error>) -> PyResult<u32> {
+    let Ok(n) = u32::try_from(v) else {
+        return Err(match validate(u32::MAX) {
+            Err(Error::InvalidParam { name, expected, .. }) => PyExoError(Error::InvalidParam {
+                name,
+                value: v as f64,
+                expected,
+            }),
+            Err(other) => PyExoError(other),
+            Ok(()) => return Ok(u32::MAX),
+        }
+        .into());
+    };
+    Ok(n)
+}
+
+/// [`Count`] of the argument `name`, its refusal naming it.
+pub fn count(py: Python<'_>, name: &str, ob: &Bound<'_, PyAny>) -> PyResult<u64> {
+    ob.extract::<Count>()
+        .map(|c| c.0)
+        .map_err(|e| config_error(py, format!("`{name}`: {}", e.value(py))))
 }

@@ -3,10 +3,7 @@
 //! allocates once and reuses.
 
 use exo_core::env::{ActionMode, BatchOut, EnvBatch, EnvConfig, Reward};
-use numpy::{
-    PyArray1, PyArrayMethods, PyReadonlyArray1, PyReadonlyArray2, PyReadwriteArray1,
-    PyReadwriteArray2,
-};
+use numpy::{PyArray1, PyReadonlyArray1, PyReadonlyArray2, PyReadwriteArray1, PyReadwriteArray2};
 use pyo3::prelude::*;
 
 use crate::convert::{Count, Real, reals};
@@ -59,18 +56,6 @@ impl PyEnvBatch {
 
 /// The longest observation ([`exo_core::env::EnvConfig::obs_dim`]).
 const MAX_OBS: usize = 14;
-
-/// Two torques from a float64 array (without a copy) or any sequence of 2 reals.
-fn action_of(py: Python<'_>, action: &Bound<'_, PyAny>) -> PyResult<[f64; 2]> {
-    if let Ok(a) = action.cast::<PyArray1<f64>>() {
-        if let Ok(ro) = a.try_readonly() {
-            if let Ok(&[a0, a1]) = ro.as_slice() {
-                return Ok([a0, a1]);
-            }
-        }
-    }
-    reals::<2>(py, "action", action)
-}
 
 #[pymethods]
 impl PyEnvBatch {
@@ -164,7 +149,7 @@ impl PyEnvBatch {
         env: usize,
         action: &Bound<'py, PyAny>,
     ) -> PyResult<Outcome<'py>> {
-        let a = action_of(py, action)?;
+        let a = reals::<2>(py, "action", action)?;
         let r = self.batch.step(env, a).map_err(PyExoError)?;
         let obs = self.observation(py, env)?;
         let error = r

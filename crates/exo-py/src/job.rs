@@ -15,7 +15,7 @@ use numpy::{IntoPyArray, PyArray2, PyReadonlyArray2};
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 
-use crate::convert::{Count, Real, reals};
+use crate::convert::{Count, Real, reals, to_u32};
 use crate::errors::{PyExoError, config_error};
 use crate::leg::PyLeg;
 use crate::params::{config_from_dict, config_to_dict};
@@ -331,11 +331,12 @@ impl PyJob {
             Some(v) if !v.is_none() => reals::<4>(py, "initial_error", &v)?,
             _ => [0.0; 4],
         };
-        let substeps = u32::try_from(substeps.0).unwrap_or(u32::MAX);
         let plant = plant
-            .map(|name| PlantKind::from_name(name, substeps))
-            .transpose()
-            .map_err(PyExoError)?;
+            .map(|name| {
+                let n = to_u32(substeps.0, |n| PlantKind::from_name(name, n).map(|_| ()))?;
+                PlantKind::from_name(name, n).map_err(|e| PyErr::from(PyExoError(e)))
+            })
+            .transpose()?;
         let scenario = Scenario {
             nominal: leg.0,
             true_leg: true_leg.unwrap_or(leg).0,

@@ -7,7 +7,7 @@ use exo_core::prelude::*;
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 
-use crate::convert::{Count, Real, reals};
+use crate::convert::{Count, Real, count, reals, to_u32};
 use crate::errors::{PyExoError, config_error};
 
 /// A section's dict, its unknown keys refused.
@@ -66,32 +66,10 @@ impl<'py> Section<'_, 'py> {
 
     fn count(&self, py: Python<'py>, key: &str, default: u64) -> PyResult<u64> {
         match self.get(key)? {
-            Some(v) => v
-                .extract::<Count>()
-                .map(|c| c.0)
-                .map_err(|e| config_error(py, format!("`{}`: {}", self.label(key), e.value(py)))),
+            Some(v) => count(py, &self.label(key), &v),
             None => Ok(default),
         }
     }
-}
-
-/// `v` for one of the core's `u32` fields, whose rule is `validate`. A value above
-/// `u32::MAX` gets the core's refusal of `u32::MAX`, quoting `v` itself (saturating
-/// alone quoted 4294967295 for 2^40).
-fn to_u32(v: u64, validate: impl Fn(u32) -> Result<(), Error>) -> PyResult<u32> {
-    let Ok(n) = u32::try_from(v) else {
-        return Err(match validate(u32::MAX) {
-            Err(Error::InvalidParam { name, expected, .. }) => PyExoError(Error::InvalidParam {
-                name,
-                value: v as f64,
-                expected,
-            }),
-            Err(other) => PyExoError(other),
-            Ok(()) => return Ok(u32::MAX),
-        }
-        .into());
-    };
-    Ok(n)
 }
 
 fn sensing(py: Python<'_>, dict: Option<&Bound<'_, PyDict>>) -> PyResult<SensingSpec> {

@@ -7,11 +7,11 @@ use exo_core::prelude::*;
 use exo_core::summary;
 use numpy::ndarray::Array2;
 use numpy::{IntoPyArray, PyArray2, PyReadonlyArray2};
-use pyo3::exceptions::PyKeyboardInterrupt;
+use pyo3::exceptions::PyException;
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 
-use crate::convert::{Count, Real};
+use crate::convert::{Count, Real, count, to_u32};
 use crate::errors::{PyExoError, config_error, plant_error, stop_error};
 use crate::gil::{Counted, Progress, enter_core, enter_core_with};
 use crate::job::{PyJob, job_of, jobs_of, safety_from};
@@ -141,9 +141,17 @@ pub fn exoskeleton_limits(py: Python<'_>) -> PyResult<Bound<'_, PyDict>> {
 
 /// Checks a plant name and substep count as a job would.
 #[pyfunction]
-#[pyo3(signature = (name, substeps = Count(2)), text_signature = "(name, substeps=2)")]
-pub fn check_plant(name: &str, substeps: Count) -> PyResult<()> {
-    let substeps = u32::try_from(substeps.0).unwrap_or(u32::MAX);
+#[pyo3(signature = (name, substeps = None), text_signature = "(name, substeps=2)")]
+pub fn check_plant(
+    py: Python<'_>,
+    name: &str,
+    substeps: Option<&Bound<'_, PyAny>>,
+) -> PyResult<()> {
+    let substeps = match substeps {
+        Some(n) => count(py, "substeps", n)?,
+        None => u64::from(DEFAULT_SUBSTEPS),
+    };
+    let substeps = to_u32(substeps, |n| PlantKind::from_name(name, n).map(|_| ()))?;
     PlantKind::from_name(name, substeps)
         .map(|_| ())
         .map_err(|e| PyExoError(e).into())
@@ -299,8 +307,9 @@ fn run_on_python_plant<R: Recorder>(
     }
     match (result, plant.error.take()) {
         (Err(exo_core::Error::PlantFailed { step, t }), Some(cause)) => {
-            // Ctrl-C while the plant's own Python code ran is an interrupt, not a fault.
-            if cause.is_instance_of::<PyKeyboardInterrupt>(py) {
+            // Ctrl-C, SystemExit or GeneratorExit while the plant's own Python code ran
+            // ask the program to stop: not a fault of the plant, so they pass unchanged.
+            if !cause.is_instance_of::<PyException>(py) {
                 return Err(cause);
             }
             Ok(PlantRun::Raised { step, t, cause })

@@ -15,8 +15,8 @@
 use nalgebra::Vector2;
 
 use super::{
-    ControlOutput, Controller, Snapshot, StateReader, StateWriter, check_difference, check_inputs,
-    positive2, reaching_rate2, scale, tag, torque_for,
+    ControlOutput, Controller, Snapshot, StateReader, StateWriter, check_inputs, positive2,
+    reaching_rate2, scale, tag, torque_for,
 };
 use crate::discrete::DiscreteModel;
 use crate::error::{Error, check};
@@ -205,17 +205,12 @@ impl Controller for Afoftsmc {
         x_ref_next: &State,
     ) -> Result<ControlOutput, Error> {
         check_inputs(x, x_ref, x_ref_next)?;
+        // Checked inputs are within ±MAX_SAMPLE, so what enters the memory is finite.
         let e1 = x_ref.q - x.q;
         let a = self.model.affine(x);
-        // Everything that enters the memory is checked before the memory changes.
-        check_difference("x_ref - x", &e1)?;
         let e1_next = match self.p.fractional_at {
             FractionalAt::Current => None,
-            FractionalAt::Next => {
-                let e = x_ref_next.q - a.f.q;
-                check_difference("x_ref_next - f(x)", &e)?;
-                Some(e)
-            }
+            FractionalAt::Next => Some(x_ref_next.q - a.f.q),
         };
         let phi = self.terminal(&e1);
         let d_now = if self.predicted {

@@ -45,9 +45,10 @@ impl ControlOutput {
 /// # Non-finite samples
 ///
 /// A sensor glitch must not poison a controller with memory. A step **refuses** its sample
-/// when any component of `x`, `x_ref` or `x_ref_next` is NaN or infinite (AFOFTSMC also
-/// when finite components are so large, ~10³⁰⁸, that the tracking error it would store
-/// overflows). A refused sample changes nothing: fractional memory, SOE states, the
+/// when any component of `x`, `x_ref` or `x_ref_next` is NaN, infinite or beyond
+/// ±[`MAX_SAMPLE`] (an angle of 10⁶ rad or a speed of 10⁶ rad/s is no measurement of a
+/// leg, and finite samples near 10³⁰⁸ would overflow the errors and torques the laws
+/// compute from them). A refused sample changes nothing: fractional memory, SOE states, the
 /// pending prediction and a [`Limited`](crate::limits::Limited) wrapper's previous torque
 /// are exactly as before the call, so the next good sample gives bit for bit the output
 /// it would have given had the bad one never arrived.
@@ -58,8 +59,9 @@ impl ControlOutput {
 /// - [`Controller::step`] returns [`ControlOutput::REFUSED`] (all NaN) instead, so a loop
 ///   that checks the output for finiteness (as the runner does) still sees the fault.
 ///
-/// Neither allocates, blocks or panics. A finite sample can still give a non-finite
-/// torque (e.g. an overflowing gain); callers check the output.
+/// Neither allocates, blocks or panics. An accepted sample can still give a non-finite
+/// torque with gains so large that the law overflows (validation refuses only gains that
+/// overflow on their own); callers check the output, as the runner does.
 pub trait Controller {
     /// One control update at step k from the measured state `x(k)`, the reference
     /// `x_d(k)` and the reference one step ahead `x_d(k+1)`.
@@ -85,7 +87,20 @@ pub trait Controller {
     fn reset(&mut self);
 }
 
-/// `Ok` when every component of the three states is finite, else the first that is not.
+/// The largest magnitude of a sample's component a controller accepts (rad, rad/s).
+///
+/// Far above any leg's motion, and far below where the laws' products overflow with
+/// their default gains.
+pub const MAX_SAMPLE: f64 = 1e6;
+
+/// `true` for a component a controller accepts: finite and within ±[`MAX_SAMPLE`].
+#[inline]
+fn plausible(v: f64) -> bool {
+    // False for NaN too.
+    v.abs() <= MAX_SAMPLE
+}
+
+/// `Ok` when every component of the three states is plausible, else the first that is not.
 #[inline]
 pub(crate) fn check_inputs(x: &State, x_ref: &State, x_ref_next: &State) -> Result<(), Error> {
     // One pass without branches (`&`, not `&&`): the common case costs a few vector
@@ -94,7 +109,7 @@ pub(crate) fn check_inputs(x: &State, x_ref: &State, x_ref_next: &State) -> Resu
     let finite = all
         .iter()
         .flat_map(|s| s.q.iter().chain(s.qd.iter()))
-        .fold(true, |ok, v| ok & v.is_finite());
+        .fold(true, |ok, &v| ok & plausible(v));
     if finite {
         Ok(())
     } else {
@@ -109,7 +124,7 @@ fn first_non_finite(x: &State, x_ref: &State, x_ref_next: &State) -> Error {
             .to_array()
             .iter()
             .enumerate()
-            .find(|(_, v)| !v.is_finite())
+            .find(|&(_, &v)| !plausible(v))
         {
             return Error::NonFiniteInput {
                 input,
@@ -123,19 +138,6 @@ fn first_non_finite(x: &State, x_ref: &State, x_ref_next: &State) -> Error {
         input: "x",
         component: 0,
         value: f64::NAN,
-    }
-}
-
-/// `Ok` when both joints of a difference the controller is about to store are finite.
-#[inline]
-pub(crate) fn check_difference(input: &'static str, v: &Vector2<f64>) -> Result<(), Error> {
-    match v.iter().position(|x| !x.is_finite()) {
-        None => Ok(()),
-        Some(component) => Err(Error::NonFiniteInput {
-            input,
-            component,
-            value: v[component],
-        }),
     }
 }
 
@@ -191,10 +193,17 @@ pub(crate) fn reaching_rate2(name: &'static str, v: [f64; 2], dt: f64) -> Result
     for r in v {
         let factor = 1.0 - r * dt;
         if !(r.is_finite() && factor > 0.0 && factor < 1.0) {
+            // 0 < rate < 1/dt can hold while 1 - rate*dt still rounds to 1: say why.
+            let expected = if r > 0.0 && r * dt < 1.0 {
+                "1 - rate*dt < 1 in floating point: rate*dt is below the resolution of \
+                 doubles near 1 (the period dt is too small for this rate)"
+            } else {
+                "0 < 1 - rate*dt < 1, i.e. 0 < rate < 1/dt"
+            };
             return Err(Error::InvalidParam {
                 name,
                 value: r,
-                expected: "0 < 1 - rate*dt < 1, i.e. 0 < rate < 1/dt",
+                expected,
             });
         }
     }
