@@ -218,7 +218,7 @@ def test_sobol_design_is_saltelli_layout() -> None:
             r"did you mean 'true_leg.scale.mass'",
         ),
         ({"field": "disturbance.amplitude", "uniform": [2.0, 1.0]}, "lo < hi"),
-        ({"field": "disturbance.amplitude", "grid": ["x"]}, "takes a number"),
+        ({"field": "disturbance.amplitude", "grid": ["x"]}, r"value 'x'.*amplitude must be a number"),
         ({"field": "controller", "choice": ["pid"]}, r"value 'pid'.*controller"),
         ({"field": "params.memory", "grid": [1.5]}, "takes an integer"),
         ({"field": "disturbance.amplitude", "unifrom": [0, 1]}, "did you mean 'uniform'"),
@@ -667,3 +667,121 @@ def test_progress_bar_on_a_terminal_shows_runs_rate_and_eta(tmp_path: Path) -> N
     assert "8/8" in text and "run/s" in text and "<" in text  # done/total, rate, ETA
     quiet = subprocess.run([*cmd, "--quiet"], stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
     assert quiet.stderr == b""
+
+
+# --------------------------------------------------------------------------- hostile input
+
+
+@pytest.mark.parametrize(
+    ("factors", "match"),
+    [
+        (
+            [{"field": "params.c1", "grid": {"linspace": [0.1, 10, 100000000000]}}],
+            r"factor 1 \(field 'params.c1'\): grid.linspace's count = 100000000000 levels, "
+            r"more than a study's bound of 10,000,000",
+        ),
+        (
+            [{"field": "params.c1", "grid": {"logspace": [0.1, 10, 1e11]}}],
+            r"grid.logspace's count = 100000000000.0 levels",
+        ),
+        ([{"replicates": 10**12}], r"factor 1: replicates = 1000000000000 levels, more than"),
+        ([{"replicates": 10**8}], r"replicates = 100000000 levels, more than a study's bound"),
+        (
+            [
+                {"field": "params.c1", "grid": {"linspace": [1, 2, 10000]}},
+                {"field": "params.c2", "grid": {"linspace": [1, 2, 10000]}},
+            ],
+            r"factor 2 \(field 'params.c2'\): the crossed factors up to this one make "
+            r"100,000,000 runs, more than the bound of 10,000,000",
+        ),
+    ],
+)
+def test_study_sizes_are_counted_before_levels_are_built(
+    factors: list[dict[str, object]], match: str
+) -> None:
+    start = time.perf_counter()
+    with pytest.raises(exoctl.ConfigError, match=match):
+        exoctl.Study.from_dict({"factors": factors})
+    assert time.perf_counter() - start < 5.0  # counted, not built (41 s for 1e8 before)
+
+
+@pytest.mark.parametrize(
+    ("data", "match"),
+    [
+        (
+            {
+                "study": {"samples": 2},
+                "factors": [{"field": "params.memory", "uniform": [1e30, 1e31]}],
+            },
+            r"factor 1 \(field 'params.memory'\): 'params.memory' takes integers within int64 "
+            r"\(magnitude at most 9,223,372,036,854,775,807",
+        ),
+        (
+            {
+                "study": {"samples": 2},
+                "factors": [{"field": "sensing.seed", "uniform": [1e19, 2e19]}],
+            },
+            r"'sensing.seed' takes integers within int64.*uniform = \[1e\+19, 2e\+19\]",
+        ),
+        (
+            {"study": {"samples": 2}, "factors": [{"field": "sensing.seed", "normal": [0, 1e18]}]},
+            r"'sensing.seed' takes integers within int64.*at 40 sd; truncate it",
+        ),
+        (
+            {"factors": [{"field": "sensing.seed", "grid": [2**63]}]},
+            r"'sensing.seed' takes integers within int64.*got 9223372036854775808",
+        ),
+        (
+            {"study": {"seed": 2**70}},
+            r"\[study\] seed must be an integer <= 9,223,372,036,854,775,807",
+        ),
+        ({"factors": [{"field": "params.c1", "grid": [10**400]}]}, r"takes a finite number"),
+        ({"study": {"chunk_size": 10**6}}, r"\[study\] chunk_size must be an integer <= 16,384"),
+    ],
+)
+def test_integers_beyond_int64_are_refused_when_the_study_is_read(
+    data: dict[str, object], match: str
+) -> None:
+    with pytest.raises(exoctl.ConfigError, match=match):
+        exoctl.Study.from_dict(data)
+
+
+def test_largest_int64_seed_runs_into_the_table(tmp_path: Path) -> None:
+    study = exoctl.Study.from_dict(
+        {
+            "study": {"seed": 2**63 - 1},
+            "factors": [{"field": "duration", "grid": [0.05]}],
+        }
+    )
+    res = exoctl.run_study(study, tmp_path / "out", quiet=True)
+    assert res.table.column("seed").to_pylist() == [2**63 - 1]
+
+
+def test_samples_override_without_a_drawn_factor_is_refused_as_in_the_file(
+    tmp_path: Path,
+) -> None:
+    text = "[[factors]]\nfield = 'params.c1'\ngrid = [1.0]\n"
+    path = write(tmp_path, text)
+    with pytest.raises(exoctl.ConfigError, match="samples is set, but no factor is drawn") as a:
+        exoctl.Study.load(path, samples=3)
+    with pytest.raises(exoctl.ConfigError) as b:
+        exoctl.Study.load(write(tmp_path, "[study]\nsamples = 3\n" + text))
+    assert str(a.value) == str(b.value)
+    from exoctl.cli import main
+
+    assert main(["study", "run", str(path), "--samples", "3", "--quiet"]) == 2
+    assert not (tmp_path / "study").exists()
+
+
+def test_beta_as_a_ratio_string_goes_through_the_scenario_rule(tmp_path: Path) -> None:
+    data = {"factors": [{"field": "params.beta", "grid": ["3/5", 0.7]}]}
+    study = exoctl.Study.from_dict(data)
+    assert exoctl.Scenario.from_dict(study.run_doc(study.run_values(0))).params["beta"] == "3/5"
+    with pytest.raises(exoctl.ConfigError, match=r"value '3/4'.*q, p odd positive integers"):
+        exoctl.Study.from_dict({"factors": [{"field": "params.beta", "grid": ["3/4"]}]})
+    with pytest.raises(exoctl.ConfigError, match=r"value '0.01'.*dt must be a number"):
+        exoctl.Study.from_dict({"factors": [{"field": "dt", "grid": ["0.01"]}]})
+    short = {"factors": [*data["factors"], {"field": "duration", "grid": [0.05]}]}
+    res = exoctl.run_study(exoctl.Study.from_dict(short), tmp_path / "b", quiet=True)
+    assert res.table.column("params.beta").to_pylist() == ["3/5", "0.7"]
+    assert set(res.table.column("outcome").to_pylist()) == {"ok"}

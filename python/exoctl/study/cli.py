@@ -4,7 +4,9 @@
 [--samples N]`` runs (or resumes) a study and writes its table; default DIR is beside the
 file, named after the study. ``exoctl study report DIR [--metric NAME ...]`` prints and
 saves the summary table and figures. Exit status as ``exoctl``'s: 2 for an invalid study
-file, 130 on Ctrl-C (every finished chunk kept).
+file or a study directory whose table cannot be read, 1 if the output directory cannot be
+written (it holds another study's results or files a study does not write), 130 on
+Ctrl-C (every finished chunk kept).
 """
 
 from __future__ import annotations
@@ -17,6 +19,7 @@ __all__ = ["add_subparser", "command"]
 
 def add_subparser(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     """Add ``exoctl study`` to the command line's subcommands."""
+    from exoctl.cli import _out_dir  # the --out rule of every exoctl command
     from exoctl.study.engine import METRICS
     from exoctl.study.report import DEFAULT_METRICS
     from exoctl.study.runner import BACKENDS
@@ -29,7 +32,12 @@ def add_subparser(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> N
     ss = s.add_subparsers(dest="study_command", required=True, metavar="ACTION")
     r = ss.add_parser("run", help="run or resume a study file", description="Run a study file.")
     r.add_argument("file", type=Path, metavar="FILE")
-    r.add_argument("--out", type=Path, default=None, help="output directory")
+    r.add_argument(
+        "--out",
+        type=_out_dir,
+        default=None,
+        help="output directory: new, empty, or this study's (resumed)",
+    )
     r.add_argument("--backend", choices=BACKENDS, default="local")
     r.add_argument("--address", default=None, help="Ray cluster to join (ray backend)")
     r.add_argument("--quiet", action="store_true", help="no progress bar")
@@ -56,9 +64,19 @@ def command(args: argparse.Namespace) -> int:
     from exoctl.study.spec import Study
 
     study = Study.load(args.file, samples=args.samples)
-    result = run_study(
-        study, args.out, backend=args.backend, address=args.address, quiet=args.quiet
-    )
+    try:
+        result = run_study(
+            study, args.out, backend=args.backend, address=args.address, quiet=args.quiet
+        )
+    except OSError as exc:
+        # The file was read above: what fails now is the output directory (another
+        # study's, a foreign one, locked) or writing into it. As `exoctl run --out`.
+        from exoctl.cli import EXIT_WRITE_ERROR, _FailureError
+
+        where = exc.filename or "the output directory"
+        raise _FailureError(
+            f"cannot write {where}: {exc.strerror or exc}", EXIT_WRITE_ERROR
+        ) from None
     outcome = result.table.column("outcome").to_pylist()
     failed = {o: outcome.count(o) for o in sorted(set(outcome)) if o != "ok"}
     fails = ", ".join(f"{k}: {v}" for k, v in failed.items()) or "none"

@@ -19,10 +19,14 @@ on which process, backend or chunk computed a run.
 
 from __future__ import annotations
 
+import errno
+import fnmatch
 import hashlib
 import json
 import math
 import os
+import re
+import stat
 import sys
 from collections.abc import Iterable, Iterator, Mapping, Sequence
 from concurrent.futures import ThreadPoolExecutor
@@ -33,10 +37,11 @@ from typing import Any
 import numpy as np
 
 from exoctl import __version__, _progress
-from exoctl._io import atomic_save, atomic_write
-from exoctl._validate import config_error
+from exoctl._io import OutputSet, atomic_save, atomic_write, read_text
+from exoctl._validate import config_error, shown
 from exoctl.study.engine import (
     METRICS,
+    OUTCOMES,
     RUN_COLUMNS,
     SCHEMA,
     Column,
@@ -45,14 +50,54 @@ from exoctl.study.engine import (
     finish,
     prepare,
 )
-from exoctl.study.spec import Study, scenario_hash
+from exoctl.study.spec import MAX_CHUNK_SIZE, Study, scenario_hash
 
-__all__ = ["BACKENDS", "CHUNK_FORMAT", "StudyResult", "run_study"]
+__all__ = [
+    "BACKENDS",
+    "CHUNK_FORMAT",
+    "MAX_CHUNK_BYTES",
+    "OUTPUT_FILES",
+    "StudyResult",
+    "run_study",
+]
 
 #: Execution backends.
 BACKENDS = ("local", "ray")
 #: Version of the chunk file layout; a chunk of another format is ignored (recomputed).
 CHUNK_FORMAT = 1
+#: Largest chunk file read, bytes: :data:`~exoctl.study.spec.MAX_CHUNK_SIZE` runs of 4 KiB
+#: (a row is about 700 bytes; a failed run's message adds at most a few hundred more).
+#: A larger file is not a chunk this program wrote: it is skipped and its runs recomputed.
+MAX_CHUNK_BYTES = MAX_CHUNK_SIZE * 4096
+#: What a study's output directory may hold (``fnmatch`` patterns): the chunks, the
+#: table, the traces, :func:`exoctl.study.report`'s files, the owner file and the
+#: temporary files of an atomic write a kill left behind. A directory holding anything
+#: else is not a study's, and a study does not write into it.
+_REPORT_FILES = (
+    "summary.csv",
+    "report.txt",
+    "sweep_*.png",
+    "heatmap_*.png",
+    "box_*.png",
+    "sobol_*.png",
+    "sobol_*.csv",
+)
+#: The owner file: the name of the study whose directory this is, written first.
+_OWNER = ".exoctl-study.json"
+OUTPUT_FILES = (
+    "chunks",
+    "traces",
+    "results.parquet",
+    "results.csv",
+    "study.json",
+    *_REPORT_FILES,
+    _OWNER,
+    ".*.tmp",
+)
+_DIRECTORIES = ("chunks", "traces")
+#: Largest owner or study.json file read (either is a few hundred bytes).
+_MAX_INFO_BYTES = 2**20
+_HASH = re.compile(r"[0-9a-f]{64}")
 
 Progress = _progress.Progress
 
@@ -76,23 +121,83 @@ def _chunk_key(hashes: Sequence[str]) -> str:
     return h.hexdigest()
 
 
-def _read_chunk(path: Path) -> dict[str, Any] | None:
-    """A chunk file's content, or None if it is not a valid chunk of this format/version."""
+def _read_chunk(path: Path, warn: bool = False) -> dict[str, Any] | None:
+    """A chunk file's content, or None if it is not a valid chunk of this format/version.
+
+    Read as :func:`exoctl._io.read_text` reads input files: a regular file only (a FIFO
+    or a device such as ``/dev/zero`` behind a symlink would hang or exhaust memory), at
+    most :data:`MAX_CHUNK_BYTES`. A chunk of this format and version whose rows do not
+    match it (:func:`_damage`) is damaged: None, so its runs are recomputed, and with
+    `warn` a line on stderr names it. A chunk of another version is not damaged; it is
+    left for that version, silently.
+    """
+    from exoctl._core import ConfigError
+
+    def damaged(why: str) -> None:
+        if warn:
+            print(f"exoctl: {path}: {why}; its runs are recomputed", file=sys.stderr)
+
     try:
-        data = json.loads(path.read_text(encoding="utf-8"))
-    except (OSError, ValueError):
+        text = read_text(path, MAX_CHUNK_BYTES)
+    except ConfigError as exc:  # names the file; the message after it says what it is
+        damaged(str(exc).removeprefix(f"{path}: "))
         return None
-    ok = (
+    except OSError as exc:
+        damaged(f"cannot read it ({exc.strerror or exc})")
+        return None
+    try:
+        data = json.loads(text)
+    except ValueError:
+        damaged("not a chunk (not JSON)")
+        return None
+    if not (
         isinstance(data, dict)
         and data.get("format") == CHUNK_FORMAT
         and data.get("exoctl_version") == __version__
         and data.get("columns") == _schema_names()
-        and isinstance(data.get("hashes"), list)
-        and isinstance(data.get("rows"), list)
-        and len(data["hashes"]) == len(data["rows"])
-        and path.stem == _chunk_key(data["hashes"])
-    )
-    return data if ok else None
+    ):
+        return None  # another version's or format's chunk: not ours to judge
+    why = _damage(data, path)
+    if why is not None:
+        damaged(why)
+        return None
+    return data
+
+
+def _damage(data: Mapping[str, Any], path: Path) -> str | None:
+    """What makes a chunk of this format not one this program wrote, or None.
+
+    The rows must be as :func:`_write_chunk` writes them: one list per run of one value
+    per column, metrics numbers that are NaN or >= 0 (every metric is an RMS, a peak, a
+    mean of magnitudes, an energy or a fraction), ``outcome`` one of
+    :data:`~exoctl.study.engine.OUTCOMES`, ``stop_step`` an integer >= -1, ``error`` a
+    string; the hashes SHA-256 hex digests whose key names the file.
+    """
+    hashes, rows = data.get("hashes"), data.get("rows")
+    if not isinstance(hashes, list) or not isinstance(rows, list) or len(hashes) != len(rows):
+        return "not a chunk (hashes and rows are not lists of one length)"
+    if not all(isinstance(h, str) and _HASH.fullmatch(h) for h in hashes):
+        return "not a chunk (a hash is not 64 hex digits)"
+    if path.stem != _chunk_key(hashes):
+        return "not a chunk (its name is not the key of its runs)"
+    wall = data.get("wall_time")
+    if isinstance(wall, bool) or not isinstance(wall, int | float) or not wall >= 0:
+        return f"damaged (wall_time {shown(wall)})"
+    width = len(RUN_COLUMNS)
+    for i, row in enumerate(rows):
+        if not isinstance(row, list) or len(row) != width:
+            return f"damaged (row {i} does not hold {width} values)"
+        for c, x in zip(RUN_COLUMNS, row, strict=True):
+            if c.dtype == "float64":
+                ok = not isinstance(x, bool) and isinstance(x, int | float)
+                ok = ok and (math.isnan(x) or x >= 0)
+            elif c.dtype == "int64":
+                ok = not isinstance(x, bool) and isinstance(x, int) and -1 <= x < 2**63
+            else:
+                ok = isinstance(x, str) and (c.name != "outcome" or x in OUTCOMES)
+            if not ok:
+                return f"damaged (row {i}: {c.name} = {shown(x)})"
+    return None
 
 
 def _chunk_files(chunks: Path) -> list[Path]:
@@ -215,12 +320,57 @@ class StudyResult:
 
     @classmethod
     def load(cls, out: str | Path) -> StudyResult:
-        """Read a study's output directory (``results.parquet`` and ``study.json``)."""
+        """Read a study's output directory (``results.parquet`` and ``study.json``).
+
+        Raises
+        ------
+        ConfigError
+            If either file is missing (the study has not finished), is not a regular
+            file, or is not what ``exoctl study run`` writes; the message names the file
+            and says to rerun the study, which rewrites both from its chunks.
+        """
+        import pyarrow as pa
         import pyarrow.parquet as pq
 
+        from exoctl._core import ConfigError
+
         out = Path(out)
-        table = pq.read_table(out / "results.parquet")
-        info = json.loads((out / "study.json").read_text(encoding="utf-8"))
+        rerun = f"rerun `exoctl study run STUDY.toml --out {out}` to write it again"
+        info_path, table_path = out / "study.json", out / "results.parquet"
+        for path in (info_path, table_path):
+            if not os.path.lexists(path):
+                raise config_error(
+                    f"{path}: missing: the study has not finished (interrupted?) or {out} is "
+                    f"not a study's output directory; {rerun} (finished chunks are kept)"
+                )
+        try:
+            info = json.loads(read_text(info_path, _MAX_INFO_BYTES))
+        except ConfigError as exc:
+            raise config_error(f"{exc}; {rerun}") from None
+        except ValueError as exc:
+            raise config_error(f"{info_path}: not JSON ({exc}); {rerun}") from None
+        why = _bad_info(info)
+        if why is not None:
+            raise config_error(f"{info_path}: not a study's study.json ({why}); {rerun}")
+        # A regular file only, as exoctl._io.read_bytes checks (a FIFO would hang the
+        # parquet reader). Not read through it: the table may be gigabytes, and
+        # read_bytes allocates its whole bound up front.
+        if not stat.S_ISREG(os.stat(table_path).st_mode):
+            raise config_error(f"{table_path}: not a regular file; {rerun}")
+        try:
+            table = pq.read_table(table_path)
+        except (pa.ArrowException, OSError) as exc:
+            first = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
+            raise config_error(
+                f"{table_path}: not a results table ({shown(first)}); {rerun}"
+            ) from None
+        wanted = [c.name for c in SCHEMA] + [p for f in info["factors"] for p in f["fields"]]
+        missing = [c for c in wanted if c not in table.column_names]
+        if missing:
+            raise config_error(
+                f"{table_path}: not this study's results table (no column "
+                f"{shown(missing[0])}); {rerun}"
+            )
         return cls(out, table, info)
 
     def __len__(self) -> int:
@@ -367,8 +517,21 @@ def run_study(
     except ImportError:
         raise config_error('studies need pyarrow: pip install "exoctl[study]"') from None
     out = Path(out) if out is not None else study.default_out()
+    # Held to the end: a second command writing the same directory fails at once.
+    with _Claim(out, str(study.name)):
+        return _run(study, out, backend, address, quiet, progress)
+
+
+def _run(
+    study: Study,
+    out: Path,
+    backend: str,
+    address: str | None,
+    quiet: bool,
+    progress: Progress | None,
+) -> StudyResult:
     chunks = out / "chunks"
-    chunks.mkdir(parents=True, exist_ok=True)
+    chunks.mkdir(exist_ok=True)
 
     # Plan: every run's factor values and key; the docs are rebuilt only for runs to do.
     n = study.n_runs
@@ -379,7 +542,7 @@ def run_study(
         positions.setdefault(h, []).append(j)
     done: set[str] = set()
     for path in _chunk_files(chunks):
-        data = _read_chunk(path)
+        data = _read_chunk(path, warn=True)  # the one warning per damaged chunk
         if data is not None:
             done.update(h for h in data["hashes"] if h in positions)
     todo = [h for h in positions if h not in done]
@@ -415,11 +578,147 @@ def run_study(
     info = _info(study)
     table = _assemble(study, values, hashes, positions, chunks)
     table = table.replace_schema_metadata({"exoctl.study": json.dumps(info)})
+    _drop_stale_report(out, info)
     _write_table(out, table)
     atomic_write(out / "study.json", json.dumps(info, indent=2) + "\n")
     if study.keep_traces:
         _keep_traces(study, table, values, out)
     return StudyResult(out, table, info, computed=n - reused, reused=reused, nodes=nodes)
+
+
+def _bad_info(info: Any) -> str | None:
+    """What a ``study.json`` lacks of what :func:`_info` writes and reports read, or None."""
+    if not isinstance(info, dict):
+        return "not a table"
+    for key, kind in (("name", str), ("kind", str), ("seed", int), ("factors", list)):
+        if not isinstance(info.get(key), kind):
+            return f"no {key!r} of type {kind.__name__}"
+    for f in info["factors"]:
+        if not (
+            isinstance(f, dict)
+            and isinstance(f.get("fields"), list)
+            and all(isinstance(p, str) for p in f["fields"])
+            and isinstance(f.get("kind"), str)
+            and isinstance(f.get("args"), list)
+        ):
+            return f"a factor is not a table of fields, kind and args: {shown(f)}"
+    return None
+
+
+def _is_output(name: str) -> bool:
+    return any(fnmatch.fnmatchcase(name, pattern) for pattern in OUTPUT_FILES)
+
+
+class _Claim:
+    """Claim `out` for the study named `name`: lock it, check it is the study's, mark it.
+
+    The lock is :class:`exoctl._io.OutputSet`'s (``.NAME.lock`` beside the directory,
+    ``flock``), so ``exoctl run`` and a study refuse each other's directory the same way,
+    and the same names are refused (``""``, ``"."``, ``"/"``: no name of its own). A
+    study's directory is not staged and swapped as an output set is: it is resumed in
+    place. So instead of ``--force``, the directory must be absent, empty or this
+    study's: its owner file (written here, before any run) names the study, or, for a
+    directory of an earlier version without one, its ``study.json`` does.
+
+    Raises
+    ------
+    OSError
+        EINVAL for a directory without a name; EEXIST if it holds files a study does
+        not write or another study's results; ENOTDIR if it is a file; EBUSY if another
+        command holds the lock. Each message says what to do.
+    """
+
+    def __init__(self, out: Path, name: str) -> None:
+        self.out = out
+        self.name = name
+        self.lock = OutputSet(out, force=False, ours=_is_output)  # refuses a nameless out
+
+    def __enter__(self) -> None:
+        out = self.out
+        out.parent.mkdir(parents=True, exist_ok=True)
+        # OutputSet's lock alone: its staging and swap do not fit a resumable directory.
+        self.lock._lock_fd = self.lock._acquire()
+        try:
+            if out.exists() and not out.is_dir():
+                raise OSError(errno.ENOTDIR, "it exists and is not a directory", str(out))
+            out.mkdir(exist_ok=True)
+            _check_owner(out, self.name)
+            atomic_write(
+                out / _OWNER,
+                json.dumps({"study": self.name, "exoctl_version": __version__}) + "\n",
+            )
+        except BaseException:
+            self.lock._release()
+            raise
+
+    def __exit__(self, *exc: object) -> None:
+        self.lock._release()
+
+
+def _check_owner(out: Path, name: str) -> None:
+    """Refuse `out` unless every entry is a study's and the study it names is `name`."""
+    names = sorted(os.listdir(out))
+    foreign = [
+        n
+        for n in names
+        if not _is_output(n) or (out / n).is_dir() != (n in _DIRECTORIES) or (out / n).is_symlink()
+    ]
+    if foreign:
+        listed = ", ".join(foreign[:4]) + (
+            f" and {len(foreign) - 4} more" if len(foreign) > 4 else ""
+        )
+        raise OSError(
+            errno.EEXIST,
+            f"it holds files a study does not write ({listed}); not writing a study into "
+            "it: choose another --out (a new or empty directory)",
+            str(out),
+        )
+    owner = _owner(out)
+    if owner is not None and owner != name:
+        raise OSError(
+            errno.EEXIST,
+            f"it holds the results of study {shown(owner)}, not of {shown(name)}; choose "
+            "another --out, or delete the directory to start afresh",
+            str(out),
+        )
+
+
+def _owner(out: Path) -> str | None:
+    """The study name `out` belongs to (owner file, else study.json), None if neither."""
+    from exoctl._core import ConfigError
+
+    for file, key in ((_OWNER, "study"), ("study.json", "name")):
+        path = out / file
+        if not path.exists():
+            continue
+        try:
+            doc = json.loads(read_text(path, _MAX_INFO_BYTES))
+        except (ConfigError, OSError, ValueError):
+            doc = None
+        if not isinstance(doc, dict) or not isinstance(doc.get(key), str):
+            raise OSError(
+                errno.EEXIST,
+                f"its {file} does not name the study the directory belongs to (damaged?); "
+                "choose another --out, or delete the directory to start afresh",
+                str(out),
+            )
+        return str(doc[key])
+    return None
+
+
+def _drop_stale_report(out: Path, info: Mapping[str, Any]) -> None:
+    """Remove a report of another shape of this study: it would sit beside a new table."""
+    from exoctl._core import ConfigError
+
+    try:
+        old = json.loads(read_text(out / "study.json", _MAX_INFO_BYTES))
+    except (ConfigError, OSError, ValueError):  # none yet, or unreadable: not this shape
+        old = None
+    if old == json.loads(json.dumps(info)):
+        return
+    for name in os.listdir(out):
+        if any(fnmatch.fnmatchcase(name, p) for p in _REPORT_FILES):
+            (out / name).unlink()
 
 
 def _write_chunk(path: Path, task: _Task, result: Mapping[str, Any]) -> None:
@@ -442,6 +741,11 @@ def _factor_column(name: str, data: list[Any]) -> tuple[Any, Column]:
 
     if all(isinstance(x, str) for x in data):
         return pa.array(data, pa.string()), Column(name, "", f"factor: field {name}", "string")
+    if any(isinstance(x, str) for x in data):
+        # Numbers beside other spellings of numbers (params.beta = ["3/5", 0.7]): one
+        # string column, each value as the study file would write it.
+        text = [x if isinstance(x, str) else repr(x) for x in data]
+        return pa.array(text, pa.string()), Column(name, "", f"factor: field {name}", "string")
     if all(isinstance(x, int) and not isinstance(x, bool) for x in data):
         return pa.array(data, pa.int64()), Column(name, "", f"factor: field {name}", "int64")
     return (

@@ -59,6 +59,8 @@ from exoctl.scenario import (
 
 __all__ = [
     "DRAWN_KINDS",
+    "MAX_CHUNK_SIZE",
+    "MAX_INT",
     "MAX_RUNS",
     "STRUCTURED_KINDS",
     "Factor",
@@ -69,6 +71,12 @@ __all__ = [
 
 #: Largest study accepted, in runs; a larger design is refused before anything runs.
 MAX_RUNS = 10_000_000
+#: Largest ``chunk_size``: a chunk file is read whole, and with this many runs it stays
+#: under :data:`exoctl.study.runner.MAX_CHUNK_BYTES`.
+MAX_CHUNK_SIZE = 16_384
+#: Largest magnitude of an integer a study holds (seeds, integer fields such as
+#: ``params.memory`` or ``sensing.seed``): the table stores them as int64.
+MAX_INT = 2**63 - 1
 #: Kinds crossed with each other (full factorial).
 STRUCTURED_KINDS = ("grid", "choice", "zip", "replicates")
 #: Kinds drawn ``samples`` times per replicate.
@@ -316,15 +324,19 @@ def _coerce(value: Any, like: Any, path: str) -> Value:
         if not isinstance(value, str):
             raise ValueError(f"{shown(path)} takes a string, got {shown(value)}")
         return value
-    if isinstance(like, int | float) and isinstance(value, str):
-        raise ValueError(f"{shown(path)} takes a number, got {shown(value)}")
+    if isinstance(like, int | float | list) and isinstance(value, str):
+        # A number in another spelling (params.beta = "3/5"): the scenario's rule judges
+        # it, when each level is built (Study._check_levels), not a copy of it here.
+        return value
     if isinstance(value, bool):
         raise ValueError(f"{shown(path)} takes a number, got {shown(value)}")
     if isinstance(like, int) and isinstance(value, int | float):
         if isinstance(value, float) and (not math.isfinite(value) or value != round(value)):
             raise ValueError(f"{shown(path)} takes an integer, got {shown(value)}")
-        return int(value)
+        return _int64(int(value), shown(path))
     if isinstance(like, float | list) and isinstance(value, int | float):
+        if not _finite(value):
+            raise ValueError(f"{shown(path)} takes a finite number, got {shown(value)}")
         return float(value)
     return value  # type: ignore[no-any-return]
 
@@ -379,15 +391,65 @@ class Factor:
         return self.kind in STRUCTURED_KINDS
 
 
+def _finite(x: Any) -> bool:
+    """A finite float or an int that has a float (not a bool)."""
+    if isinstance(x, bool) or not isinstance(x, int | float):
+        return False
+    try:
+        return math.isfinite(x)  # an int beyond float's range raises
+    except OverflowError:
+        return False
+
+
+def _int64(value: int, what: str) -> int:
+    """`value` if it fits the table's int64 column, else ValueError naming `what`."""
+    if not -MAX_INT - 1 <= value <= MAX_INT:
+        raise ValueError(
+            f"{what} takes integers within int64 (magnitude at most {MAX_INT:,}, the "
+            f"table's integer type), got {shown(value)}"
+        )
+    return value
+
+
 def _numbers(value: Any, n: int | None, what: str) -> tuple[float, ...]:
     if not isinstance(value, list) or (n is not None and len(value) != n):
         raise ValueError(f"{what} must be a list of {n} numbers, got {shown(value)}")
     out = []
     for x in value:
-        if isinstance(x, bool) or not isinstance(x, int | float) or not math.isfinite(x):
+        if not _finite(x):
             raise ValueError(f"{what} must hold finite numbers, got {shown(x)}")
         out.append(float(x))
     return tuple(out)
+
+
+def _level_count(entry: Any) -> int | None:
+    """The levels of a structured factor entry, counted without building them.
+
+    None for a drawn or malformed entry (:func:`_factor` reports what is wrong). A count
+    above :data:`MAX_RUNS` is refused here: ``linspace = [0, 1, 1e11]`` or
+    ``replicates = 1e12`` would otherwise allocate (or loop over) every level first.
+    """
+    if not isinstance(entry, Mapping):
+        return None
+    kind = next((k for k in STRUCTURED_KINDS if k in entry), None)
+    spec = entry.get(kind) if kind is not None else None
+    n: Any = None
+    what = kind
+    if kind == "replicates":
+        n = spec
+    elif kind == "grid" and isinstance(spec, Mapping) and len(spec) == 1:
+        ((space, args),) = spec.items()
+        if space in ("linspace", "logspace") and isinstance(args, list) and len(args) == 3:
+            n, what = args[2], f"grid.{space}'s count"
+    elif isinstance(spec, list):
+        return len(spec)
+    if isinstance(n, bool) or not isinstance(n, int | float):
+        return None
+    if n > MAX_RUNS:
+        raise ValueError(
+            f"{what} = {shown(n)} levels, more than a study's bound of {MAX_RUNS:,} runs"
+        )
+    return int(n) if _finite(n) and n == int(n) else None
 
 
 def _grid_levels(spec: Any) -> list[Any]:
@@ -485,7 +547,45 @@ def _factor(entry: Any, index: int, template: Mapping[str, Any], base_dir: Path 
             )
         truncate = (lo, hi)
     integer = tuple(isinstance(like, int) and not isinstance(like, bool) for like in likes)
+    if any(integer):
+        ints = [f for f, i in zip(fields, integer, strict=True) if i]
+        _check_integer_draws(kind, args, truncate, ints)
     return Factor(index, tuple(fields), kind, (), args, truncate, integer)
+
+
+#: Standard deviations around the mean inside which an untruncated normal (of the value or
+#: of its logarithm) draws, for the int64 check of integer fields: numpy's normal
+#: exceeds 40 sd with probability far below 1e-300.
+_NORMAL_REACH = 40.0
+
+
+def _check_integer_draws(
+    kind: str, args: tuple[float, ...], truncate: tuple[float, float] | None, fields: list[str]
+) -> None:
+    """Refuse draws of an integer field that could leave int64 (the table's type).
+
+    Checked when the file is read: the values themselves are drawn only when the study
+    runs, and a value beyond int64 would fail the table after every run was computed.
+    """
+    a, b = args
+    if kind in ("uniform", "lhs", "sobol"):
+        lo, hi = a, b
+    elif truncate is not None:
+        lo, hi = truncate
+    else:
+        lo, hi = a - _NORMAL_REACH * b, a + _NORMAL_REACH * b
+    if kind == "lognormal" and truncate is None:  # bounds of the logarithm: of the value
+        lo, hi = 0.0, math.exp(min(hi, 700.0))
+    if not (-MAX_INT - 1 <= lo and hi <= MAX_INT):
+        given = f"{kind} = {list(args)}"
+        if truncate is not None:
+            given += f", truncate = {list(truncate)}"
+        elif kind in ("normal", "lognormal"):
+            given += f" (draws reach [{lo:.6g}, {hi:.6g}] at 40 sd; truncate it)"
+        raise ValueError(
+            f"{shown(fields[0])} takes integers within int64 (magnitude at most {MAX_INT:,}, "
+            f"the table's integer type), got {given}"
+        )
 
 
 def _labels(labels: Any, n: int) -> tuple[str, ...]:
@@ -621,8 +721,10 @@ class Study:
             )
         self.name = study.get("name", Path(self.source).stem if self.path else "study")
         check_name(self.name, "[study] name")
-        self.seed = _int(study.get("seed", 0), "[study] seed", 0)
-        self.chunk_size = _int(study.get("chunk_size", 256), "[study] chunk_size", 1)
+        self.seed = _int(study.get("seed", 0), "[study] seed", 0, MAX_INT)
+        self.chunk_size = _int(
+            study.get("chunk_size", 256), "[study] chunk_size", 1, MAX_CHUNK_SIZE
+        )
         self.keep_traces = _int(study.get("keep_traces", 0), "[study] keep_traces", 0)
         self.keep_traces_by = study.get("keep_traces_by", "first")
         self._check_keep_by()
@@ -633,8 +735,16 @@ class Study:
             raise ValueError("factors must be an array of tables ([[factors]])")
         factors = []
         seen: dict[str, int] = {}
+        cells = 1
         for i, entry in enumerate(entries, start=1):
             try:
+                # Counted before the levels are built: a huge crossing fails at once.
+                cells *= _level_count(entry) or 1
+                if cells > MAX_RUNS:
+                    raise ValueError(
+                        f"the crossed factors up to this one make {cells:,} runs, more than "
+                        f"the bound of {MAX_RUNS:,}; reduce the grids"
+                    )
                 f = _factor(entry, i, template, base_dir)
             except ValueError as exc:
                 raise ValueError(f"factor {i}{_fields_of(entry)}: {exc}") from None
@@ -662,7 +772,9 @@ class Study:
                 raise ValueError(f"{drawn[0].label} is drawn: set [study] samples")
             self.samples: int | None = _int(given, "[study] samples", 1)
         else:
-            if study.get("samples") is not None:
+            # The override (--samples, samples=) is refused as the file's key is: there
+            # is nothing to draw, and silently ignoring it would hide a mistake.
+            if given is not None:
                 raise ValueError("[study] samples is set, but no factor is drawn")
             self.samples = None
         n_sobol = sum(f.kind == "sobol" for f in factors)
@@ -968,7 +1080,9 @@ def _names_a_file(base: str) -> bool:
     return bool(path.suffix) or path.name != base
 
 
-def _int(value: Any, what: str, minimum: int) -> int:
+def _int(value: Any, what: str, minimum: int, maximum: int | None = None) -> int:
     if isinstance(value, bool) or not isinstance(value, int) or value < minimum:
         raise ValueError(f"{what} must be an integer >= {minimum}, got {shown(value)}")
+    if maximum is not None and value > maximum:
+        raise ValueError(f"{what} must be an integer <= {maximum:,}, got {shown(value)}")
     return value

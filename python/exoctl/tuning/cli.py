@@ -24,10 +24,12 @@ def add_subparser(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> N
         "conditions; write the table and a scenario file per controller.",
     )
     t.add_argument("file", type=Path, metavar="FILE")
-    t.add_argument("--out", type=Path, default=None, help="output directory")
+    from exoctl.cli import _out_dir  # the --out rule of every exoctl command
+
+    t.add_argument("--out", type=_out_dir, default=None, help="output directory")
     t.add_argument("--trials", type=int, default=None, help="override [tune] trials")
     t.add_argument("--seed", type=int, default=None, help="override [tune] seed")
-    t.add_argument("--store", type=Path, default=None, help="chunk store (default OUT.store)")
+    t.add_argument("--store", type=_out_dir, default=None, help="chunk store (default OUT.store)")
     t.add_argument("--force", action="store_true", help="replace an earlier tune's output")
     t.add_argument("--quiet", action="store_true", help="no progress bar")
 

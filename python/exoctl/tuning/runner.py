@@ -18,6 +18,7 @@ controller) are written as one set (:class:`exoctl._io.OutputSet`): whole or abs
 from __future__ import annotations
 
 import csv
+import errno
 import io
 import json
 import math
@@ -32,7 +33,7 @@ import numpy as np
 
 from exoctl import __version__, _progress
 from exoctl._io import OutputSet, atomic_write
-from exoctl._validate import config_error
+from exoctl._validate import config_error, shown
 from exoctl.study.runner import run_study
 from exoctl.tuning.spec import ConditionSet, Objective, TuneSpec
 
@@ -314,7 +315,10 @@ def tune(
         raise config_error('tuning needs optuna: pip install "exoctl[tune]"') from None
     optuna.logging.set_verbosity(optuna.logging.WARNING)
     out = Path(out) if out is not None else spec.default_out()
+    # Built first: it refuses an out without a name ("", "."), which has no OUT.store.
+    outputs = OutputSet(out, force=force, ours=_is_output)
     store = Path(store) if store is not None else out.with_name(out.name + ".store")
+    _check_store(store, out)
     evaluate = _Evaluator(spec, store)
     result = TuneResult(spec, out, store)
     per_controller = spec.trials + 3  # the candidates, the start, two held-out scores
@@ -334,7 +338,7 @@ def tune(
         progress(0, total)
     # Entered first: a target that cannot be replaced, or one another command is writing,
     # fails before any run.
-    with OutputSet(out, force=force, ours=_is_output) as outputs:
+    with outputs:
         try:
             _optimise(spec, evaluate, result, advance)
         finally:
@@ -343,6 +347,23 @@ def tune(
         result.computed, result.reused = evaluate.computed, evaluate.reused
         _write(result, outputs)
     return result
+
+
+def _check_store(store: Path, out: Path) -> None:
+    """Refuse a store that is the output directory, in it or around it, before any run.
+
+    The output set replaces `out` whole at the end, and refuses a directory holding
+    files it does not write: a store there would be lost or would fail the whole tune.
+    """
+    if not str(store).strip() or store.name in ("", ".", ".."):
+        raise OSError(errno.EINVAL, "a chunk store needs a name of its own", repr(str(store)))
+    a, b = store.resolve(), out.resolve()
+    if a == b or b in a.parents or a in b.parents:
+        raise config_error(
+            f"the chunk store {shown(str(store))} and the output directory {shown(str(out))} "
+            "overlap: the output directory is replaced whole at the end; give --store a "
+            "directory outside --out (default OUT.store, beside it)"
+        )
 
 
 def _optimise(

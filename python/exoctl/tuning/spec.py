@@ -27,7 +27,15 @@ from typing import Any
 from exoctl._io import read_toml_text
 from exoctl._validate import config_error, shown
 from exoctl.scenario import CONTROLLERS, Scenario
-from exoctl.study.spec import DRAWN_KINDS, MAX_RUNS, Study, apply_path, check_name
+from exoctl.study.spec import (
+    DRAWN_KINDS,
+    MAX_CHUNK_SIZE,
+    MAX_INT,
+    MAX_RUNS,
+    Study,
+    apply_path,
+    check_name,
+)
 
 __all__ = ["OBJECTIVE_TERMS", "SAMPLERS", "ConditionSet", "Gain", "Objective", "TuneSpec"]
 
@@ -130,12 +138,16 @@ class ConditionSet:
     count: int = 0
 
 
-def _int(value: Any, what: str, minimum: int | None) -> int:
+def _int(value: Any, what: str, minimum: int | None, maximum: int = MAX_INT) -> int:
+    # At most MAX_INT by default: every integer here ends in a study's int64 table (a
+    # seed, an integer gain) or counts runs.
     if isinstance(value, bool) or not isinstance(value, int):
         least = "" if minimum is None else f" >= {minimum}"
         raise ValueError(f"{what} must be an integer{least}, got {shown(value)}")
     if minimum is not None and value < minimum:
         raise ValueError(f"{what} must be an integer >= {minimum}, got {shown(value)}")
+    if value > maximum or value < -MAX_INT - 1:
+        raise ValueError(f"{what} must be an integer <= {maximum:,}, got {shown(value)}")
     return value
 
 
@@ -232,12 +244,13 @@ class TuneSpec:
         self.name = tune.get("name", Path(self.source).stem if self.path else "tune")
         check_name(self.name, "[tune] name")
         given_seed = tune.get("seed", 0) if seed is None else seed
-        self.seed = _int(given_seed, "seed" if seed is not None else "[tune] seed", 0)
+        # MAX_INT - 1: the held-out set's seed defaults to this one + 1.
+        self.seed = _int(given_seed, "seed" if seed is not None else "[tune] seed", 0, MAX_INT - 1)
         given = tune.get("trials", 32) if trials is None else trials
         self.trials = _int(given, "trials" if trials is not None else "[tune] trials", 1)
         self.batch = _int(tune.get("batch", 8), "[tune] batch", 1)
         self.startup = _int(tune.get("startup", 10), "[tune] startup", 0)
-        self.chunk_size = _int(tune.get("chunk_size", 256), "[tune] chunk_size", 1)
+        self.chunk_size = _int(tune.get("chunk_size", 256), "[tune] chunk_size", 1, MAX_CHUNK_SIZE)
         self.sampler = tune.get("sampler", "tpe")
         if self.sampler not in SAMPLERS:
             raise ValueError(
