@@ -218,7 +218,10 @@ def test_sobol_design_is_saltelli_layout() -> None:
             r"did you mean 'true_leg.scale.mass'",
         ),
         ({"field": "disturbance.amplitude", "uniform": [2.0, 1.0]}, "lo < hi"),
-        ({"field": "disturbance.amplitude", "grid": ["x"]}, r"value 'x'.*amplitude must be a number"),
+        (
+            {"field": "disturbance.amplitude", "grid": ["x"]},
+            r"value 'x'.*amplitude must be a number",
+        ),
         ({"field": "controller", "choice": ["pid"]}, r"value 'pid'.*controller"),
         ({"field": "params.memory", "grid": [1.5]}, "takes an integer"),
         ({"field": "disturbance.amplitude", "unifrom": [0, 1]}, "did you mean 'uniform'"),
@@ -785,3 +788,254 @@ def test_beta_as_a_ratio_string_goes_through_the_scenario_rule(tmp_path: Path) -
     res = exoctl.run_study(exoctl.Study.from_dict(short), tmp_path / "b", quiet=True)
     assert res.table.column("params.beta").to_pylist() == ["3/5", "0.7"]
     assert set(res.table.column("outcome").to_pylist()) == {"ok"}
+
+
+TINY = """
+    [study]
+    name = "tiny"
+    chunk_size = 2
+    [[factors]]
+    field = "controller"
+    choice = ["csmc", "afoftsmc"]
+    [[factors]]
+    field = "duration"
+    grid = [0.05, 0.1]
+"""
+
+
+def _tiny(tmp_path: Path, name: str = "tiny") -> Path:
+    return write(tmp_path, TINY.replace('"tiny"', f'"{name}"'), f"{name}.toml")
+
+
+@pytest.mark.parametrize("kind", ["devzero", "fifo", "directory", "too_large"])
+def test_chunks_that_are_not_regular_files_are_skipped(
+    tmp_path: Path, kind: str, capsys: pytest.CaptureFixture[str]
+) -> None:
+    path = _tiny(tmp_path)
+    first = exoctl.run_study(path, quiet=True)
+    chunks = first.out / "chunks"
+    bad = chunks / "z.json"
+    if kind == "devzero":
+        bad.symlink_to("/dev/zero")
+    elif kind == "fifo":
+        os.mkfifo(bad)
+    elif kind == "directory":
+        bad.mkdir()
+    else:
+        with bad.open("wb") as f:
+            f.truncate(runner.MAX_CHUNK_BYTES + 1)  # sparse: no disk used
+    capsys.readouterr()
+    again = exoctl.run_study(path, quiet=True)  # neither hangs nor reads /dev/zero for ever
+    assert (again.computed, again.reused) == (0, 4)
+    assert without_wall_time(again.table) == without_wall_time(first.table)
+    err = capsys.readouterr().err
+    assert f"{bad}: " in err and "its runs are recomputed" in err
+    assert {"devzero": "character device", "fifo": "FIFO", "directory": "directory"}.get(
+        kind, "larger than"
+    ) in err
+
+
+def _damage(chunk: Path, edit: object) -> None:
+    data = json.loads(chunk.read_text())
+    edit(data)  # type: ignore[operator]
+    chunk.write_text(json.dumps(data))
+
+
+def _set(data: dict[str, object], column: str, value: object) -> None:
+    names = runner._schema_names()
+    data["rows"][0][names.index(column)] = value  # type: ignore[index]
+
+
+@pytest.mark.parametrize(
+    ("edit", "why"),
+    [
+        (lambda d: _set(d, "hip_rmse", "x"), "hip_rmse = 'x'"),
+        (lambda d: _set(d, "hip_rmse", -5), "hip_rmse = -5"),
+        (lambda d: _set(d, "knee_energy", True), "knee_energy = True"),
+        (lambda d: _set(d, "outcome", "weird"), "outcome = 'weird'"),
+        (lambda d: _set(d, "stop_step", 1.5), "stop_step = 1.5"),
+        (lambda d: _set(d, "error", None), "error = None"),
+        (lambda d: d["rows"][0].pop(), "does not hold"),
+        (lambda d: d.update(rows=[[], []]), "does not hold"),
+        (lambda d: d.update(rows=[5, 5]), "does not hold"),
+        (lambda d: d.update(wall_time="soon"), "wall_time 'soon'"),
+        (lambda d: d.update(hashes=d["hashes"][:1]), "one length"),
+    ],
+)
+def test_damaged_chunks_are_recomputed_with_a_warning_never_copied(
+    tmp_path: Path, edit: object, why: str, capsys: pytest.CaptureFixture[str]
+) -> None:
+    path = _tiny(tmp_path)
+    first = exoctl.run_study(path, quiet=True)
+    chunk = sorted((first.out / "chunks").glob("*.json"))[0]
+    _damage(chunk, edit)
+    capsys.readouterr()
+    again = exoctl.run_study(path, quiet=True)
+    assert (again.computed, again.reused) == (2, 2)  # the damaged chunk's two runs
+    assert without_wall_time(again.table) == without_wall_time(first.table)
+    err = capsys.readouterr().err
+    assert err.count("its runs are recomputed") == 1 and str(chunk) in err and why in err
+    csv = (first.out / "results.csv").read_text()
+    assert "weird" not in csv and ",-5," not in csv
+    # The recomputed chunk took the damaged one's name: the next rerun reuses it all.
+    third = exoctl.run_study(path, quiet=True)
+    assert third.computed == 0 and "recomputed" not in capsys.readouterr().err
+
+
+def test_chunks_of_other_versions_are_left_alone_silently(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    path = _tiny(tmp_path)
+    first = exoctl.run_study(path, quiet=True)
+    chunk = sorted((first.out / "chunks").glob("*.json"))[0]
+    _damage(chunk, lambda d: d.update(exoctl_version="0.0.1", rows="not checked"))
+    capsys.readouterr()
+    again = exoctl.run_study(path, quiet=True)
+    assert again.computed == 2 and capsys.readouterr().err == ""
+
+
+def test_an_output_directory_belongs_to_its_study(tmp_path: Path) -> None:
+    a, b = _tiny(tmp_path, "a"), _tiny(tmp_path, "b")
+    out = tmp_path / "out"
+    first = exoctl.run_study(a, out, quiet=True)
+    from exoctl.study.report import report
+
+    report(out, echo=False)
+    before = sorted(p.name for p in out.iterdir())
+    assert {"summary.csv", "report.txt", ".exoctl-study.json"} <= set(before)
+    with pytest.raises(OSError, match=r"holds the results of study 'a', not of 'b'; choose"):
+        exoctl.run_study(b, out, quiet=True)
+    assert sorted(p.name for p in out.iterdir()) == before  # nothing written, nothing lost
+    # The same study resumes in place (and keeps its report: the table is the same).
+    again = exoctl.run_study(a, out, quiet=True)
+    assert (again.computed, again.reused) == (0, 4)
+    assert without_wall_time(again.table) == without_wall_time(first.table)
+    assert sorted(p.name for p in out.iterdir()) == before
+    # A changed study of the same name recomputes its new runs; its old report goes.
+    changed = a.read_text().replace("grid = [0.05, 0.1]", "grid = [0.05, 0.1, 0.15]")
+    a.write_text(changed)
+    more = exoctl.run_study(a, out, quiet=True)
+    assert (more.computed, more.reused) == (2, 4)
+    assert not (out / "summary.csv").exists() and not (out / "report.txt").exists()
+
+
+@pytest.mark.parametrize("holding", ["notes.txt", "exoctl-run", "symlink", "file"])
+def test_a_study_does_not_write_into_a_directory_it_does_not_own(
+    tmp_path: Path, holding: str
+) -> None:
+    out = tmp_path / "out"
+    if holding == "file":
+        out.write_text("mine")
+    else:
+        out.mkdir()
+    if holding == "notes.txt":
+        (out / "notes.txt").write_text("mine")
+    elif holding == "exoctl-run":
+        (out / "metrics.csv").write_text("x")
+        (out / "manifest.json").write_text("{}")
+    elif holding == "symlink":
+        (out / "results.csv").symlink_to(tmp_path / "elsewhere.csv")
+    before = sorted(p.name for p in out.iterdir()) if out.is_dir() else None
+    match = "not a directory" if holding == "file" else "holds files a study does not write"
+    with pytest.raises(OSError, match=match):
+        exoctl.run_study(_tiny(tmp_path), out, quiet=True)
+    if before is not None:
+        assert sorted(p.name for p in out.iterdir()) == before
+    else:
+        assert out.read_text() == "mine"
+
+
+def test_an_empty_or_new_directory_is_taken(tmp_path: Path) -> None:
+    (tmp_path / "empty").mkdir()
+    assert len(exoctl.run_study(_tiny(tmp_path), tmp_path / "empty", quiet=True)) == 4
+    assert len(exoctl.run_study(_tiny(tmp_path), tmp_path / "new" / "deep", quiet=True)) == 4
+
+
+def test_an_output_directory_without_a_name_is_refused(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
+) -> None:
+    monkeypatch.chdir(tmp_path)
+    path = _tiny(tmp_path)
+    for out in ("", "."):
+        with pytest.raises(OSError, match="an output directory needs a name of its own"):
+            exoctl.run_study(path, out, quiet=True)
+    from exoctl.cli import main
+
+    with pytest.raises(SystemExit) as exit_:
+        main(["study", "run", str(path), "--out", "", "--quiet"])
+    assert exit_.value.code == 2
+    assert "the output directory must not be empty" in capsys.readouterr().err
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["tiny.toml"]
+
+
+def test_cli_refuses_another_studys_directory_with_exit_1(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    from exoctl.cli import main
+
+    out = str(tmp_path / "out")
+    assert main(["study", "run", str(_tiny(tmp_path, "a")), "--out", out, "--quiet"]) == 0
+    assert main(["study", "run", str(_tiny(tmp_path, "b")), "--out", out, "--quiet"]) == 1
+    err = capsys.readouterr().err
+    assert f"cannot write {out}: it holds the results of study 'a', not of 'b'" in err
+
+
+def test_a_second_writer_of_a_study_directory_fails_at_once(tmp_path: Path) -> None:
+    from exoctl._io import OutputSet
+
+    out = tmp_path / "out"
+    holder = OutputSet(out, force=False, ours=lambda n: True)
+    fd = holder._acquire()  # another exoctl command holding the directory's lock
+    try:
+        with pytest.raises(OSError, match=r"another exoctl command .* is writing it"):
+            exoctl.run_study(_tiny(tmp_path), out, quiet=True)
+    finally:
+        holder._lock_fd = fd
+        holder._release()
+    assert len(exoctl.run_study(_tiny(tmp_path), out, quiet=True)) == 4
+
+
+@pytest.mark.parametrize(
+    ("damage", "match"),
+    [
+        ("truncate", r"results.parquet: not a results table"),
+        ("empty_info", r"study.json: not a study's study.json \(no 'name' of type str\)"),
+        ("info_factors", r"study.json: not a study's study.json \(no 'factors'"),
+        ("info_text", r"study.json: not JSON"),
+        ("no_table", r"results.parquet: missing: the study has not finished \(interrupted\?\)"),
+        ("fifo", r"results.parquet: not a regular file"),
+        ("other_table", r"results.parquet: not this study's results table \(no column 'run'\)"),
+    ],
+)
+def test_report_on_damaged_files_names_the_file_and_the_fix(
+    tmp_path: Path, damage: str, match: str, capsys: pytest.CaptureFixture[str]
+) -> None:
+    res = exoctl.run_study(_tiny(tmp_path), quiet=True)
+    out = res.out
+    table, info = out / "results.parquet", out / "study.json"
+    if damage == "truncate":
+        table.write_bytes(table.read_bytes()[:100])
+    elif damage == "empty_info":
+        info.write_text("{}")
+    elif damage == "info_factors":
+        doc = json.loads(info.read_text())
+        del doc["factors"]
+        info.write_text(json.dumps(doc))
+    elif damage == "info_text":
+        info.write_text("{")
+    elif damage in ("no_table", "fifo"):
+        table.unlink()
+        if damage == "fifo":
+            os.mkfifo(table)
+    else:
+        pa.parquet.write_table(pa.table({"x": [1]}), table)
+    from exoctl.cli import main
+    from exoctl.study.report import report
+
+    with pytest.raises(exoctl.ConfigError, match=match) as err:
+        report(out, echo=False)
+    assert "rerun `exoctl study run STUDY.toml --out" in str(err.value)
+    capsys.readouterr()
+    assert main(["study", "report", str(out)]) == 2
+    assert "rerun `exoctl study run" in capsys.readouterr().err
+    assert not (out / "summary.csv").exists()

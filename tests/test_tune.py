@@ -433,3 +433,65 @@ def test_identical_candidates_each_get_one_score_per_condition(tmp_path: Path) -
         alone = res.spec.study("afoftsmc", res.spec.train, [{"memory": memory}], "alone")
         table = exoctl.run_study(alone, tmp_path / f"alone{memory}", quiet=True).to_pandas()
         assert score_rows(table.to_dict("records"), res.spec.objective) == score
+
+
+TINY = """
+    [tune]
+    name = "tiny"
+    controllers = ["csmc"]
+    [space.csmc]
+    q_c = { low = 0.5, high = 50.0, log = true }
+    [train]
+    [[train.factors]]
+    field = "duration"
+    grid = [0.05]
+    [heldout]
+    [[heldout.factors]]
+    field = "duration"
+    grid = [0.06]
+"""
+
+
+def test_seeds_beyond_int64_are_refused_when_the_file_is_read(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    path = write(tmp_path, TINY)
+    big = 99999999999999999999999
+    with pytest.raises(exoctl.ConfigError, match=r"seed must be an integer <= 9,223,372,036,854,"):
+        TuneSpec.load(path, seed=big)
+    # The held-out seed is the tune seed + 1: the largest tune seed leaves room for it.
+    assert TuneSpec.load(path, seed=2**63 - 2).heldout.seed == 2**63 - 1
+    with pytest.raises(exoctl.ConfigError, match=r"\[tune\] seed must be an integer <="):
+        TuneSpec.load(write(tmp_path, TINY.replace("[tune]", "[tune]\nseed = 9223372036854775807")))
+    with pytest.raises(exoctl.ConfigError, match=r"\[train\] seed must be an integer <="):
+        TuneSpec.load(write(tmp_path, TINY.replace("[train]", f"[train]\nseed = {2**64}")))
+    assert cli.main(["tune", str(path), "--seed", str(big), "--quiet"]) == 2
+    assert "seed must be an integer <=" in capsys.readouterr().err
+    assert not (tmp_path / "tiny").exists() and not (tmp_path / "tiny.store").exists()
+
+
+def test_store_and_out_must_not_overlap_and_need_names(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
+) -> None:
+    monkeypatch.chdir(tmp_path)
+    path = write(tmp_path, TINY)
+    for store in ("x", "x/store"):
+        with pytest.raises(exoctl.ConfigError, match="overlap: the output directory is replaced"):
+            tune(path, "x", store=store, trials=1, quiet=True)
+    with pytest.raises(exoctl.ConfigError, match="overlap"):
+        tune(path, "x/out", store="x", trials=1, quiet=True)
+    with pytest.raises(OSError, match="a chunk store needs a name of its own"):
+        tune(path, "y", store="", trials=1, quiet=True)
+    with pytest.raises(OSError, match="an output directory needs a name of its own"):
+        tune(path, "", trials=1, quiet=True)
+    assert cli.main(["tune", str(path), "--store", "x", "--out", "x", "--quiet"]) == 2
+    assert "overlap" in capsys.readouterr().err
+    for option in ("--store", "--out"):
+        with pytest.raises(SystemExit) as exit_:
+            cli.main(["tune", str(path), option, "", "--quiet"])
+        assert exit_.value.code == 2
+        assert "the output directory must not be empty" in capsys.readouterr().err
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["tune.toml"]  # nothing written
+    # Apart, they work.
+    res = tune(path, "x", store="s", trials=1, quiet=True)
+    assert res.out == Path("x") and (tmp_path / "s" / "csmc").is_dir()
