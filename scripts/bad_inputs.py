@@ -202,6 +202,73 @@ CASES: list[tuple[str, Callable[[], object]]] = [
         "environment starting at t = 1e300 s",
         lambda: exoctl.job_for(SHORT, start=1e300),
     ),
+    # -- studies and tuning against hostile input (fix-studies) ------------------------
+    (
+        "study grid of linspace count 1e11",
+        lambda: exoctl.Study.from_dict(
+            {"factors": [{"field": "params.c1", "grid": {"linspace": [0.1, 10, 100000000000]}}]},
+            source="bad.toml",
+        ),
+    ),
+    (
+        "study with replicates = 1e12",
+        lambda: exoctl.Study.from_dict({"factors": [{"replicates": 10**12}]}, source="bad.toml"),
+    ),
+    (
+        "study drawing params.memory from uniform [1e30, 1e31]",
+        lambda: exoctl.Study.from_dict(
+            {
+                "study": {"samples": 2},
+                "factors": [{"field": "params.memory", "uniform": [1e30, 1e31]}],
+            },
+            source="bad.toml",
+        ),
+    ),
+    (
+        "study seed 2**70",
+        lambda: exoctl.Study.from_dict({"study": {"seed": 2**70}}, source="bad.toml"),
+    ),
+    (
+        "study samples override without a drawn factor",
+        lambda: exoctl.Study.from_dict(
+            {"factors": [{"field": "params.c1", "grid": [1.0]}]}, source="bad.toml", samples=3
+        ),
+    ),
+    (
+        'study factor params.beta = ["3/5"]',
+        lambda: repr(
+            exoctl.Study.from_dict({"factors": [{"field": "params.beta", "grid": ["3/5"]}]})
+        ),
+    ),
+    (
+        "study run into a directory holding notes.txt",
+        lambda: exoctl.run_study(
+            exoctl.Study.from_dict({"factors": [{"field": "duration", "grid": [0.05]}]}),
+            _special("notes", lambda p: (p.mkdir(), (p / "notes.txt").write_text("mine"))),
+            quiet=True,
+        ),
+    ),
+    ("study run with out = ''", lambda: exoctl.run_study(exoctl.Study.from_dict({}), "")),
+    (
+        "study report on a study.json of {}",
+        lambda: exoctl.study.StudyResult.load(
+            _special(
+                "report-of-nothing",
+                lambda p: (
+                    p.mkdir(),
+                    (p / "study.json").write_text("{}"),
+                    (p / "results.parquet").write_bytes(b"PAR1"),
+                ),
+            )
+        ),
+    ),
+    (
+        "tune with the store its output directory",
+        lambda: exoctl.tune(
+            "examples/tune/paper.toml", WORK / "tuned", store=WORK / "tuned", trials=1
+        ),
+    ),
+    ("tune seed 1e23", lambda: TuneSpec.load("examples/tune/paper.toml", seed=10**23)),
     (
         "low-pass cutoff at the Nyquist frequency",
         lambda: exoctl.simulate(
