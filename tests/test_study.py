@@ -1039,3 +1039,18 @@ def test_report_on_damaged_files_names_the_file_and_the_fix(
     assert main(["study", "report", str(out)]) == 2
     assert "rerun `exoctl study run" in capsys.readouterr().err
     assert not (out / "summary.csv").exists()
+
+
+def test_a_study_file_is_read_as_a_scenario_file_is(tmp_path: Path) -> None:
+    fifo = tmp_path / "fifo.toml"
+    os.mkfifo(fifo)
+    with pytest.raises(exoctl.ConfigError, match=r"fifo.toml: a FIFO, not a regular file"):
+        exoctl.Study.load(fifo)  # at once, not waiting for a writer
+    with pytest.raises(exoctl.ConfigError, match=r"not UTF-8 text"):
+        exoctl.Study.load(_bytes(tmp_path, b"name = '\xff'"))
+
+
+def _bytes(tmp_path: Path, data: bytes) -> Path:
+    path = tmp_path / "bytes.toml"
+    path.write_bytes(data)
+    return path

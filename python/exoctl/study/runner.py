@@ -7,6 +7,7 @@ Output directory layout::
     OUT/results.csv            the same table
     OUT/study.json             the study's shape (factors, kinds, bounds) for reports
     OUT/traces/run_NNNNNN.npz  traces of the runs chosen by keep_traces
+    OUT/.exoctl-study.json     the study the directory belongs to (written first)
 
 Every run is keyed by :func:`~exoctl.study.spec.scenario_hash` of its scenario; a chunk
 file is named by the SHA-256 of its runs' keys (and the format, row schema and exoctl
@@ -14,7 +15,9 @@ version) and lists them. A rerun reads the keys of every valid chunk file, so it
 only runs no chunk holds: an interrupted study resumes, and a changed study recomputes
 only its new runs. Identical scenarios (e.g. replicates of a study without draws) run
 once. Floats go through JSON as ``repr`` (exact), so the assembled table does not depend
-on which process, backend or chunk computed a run.
+on which process, backend or chunk computed a run. A chunk file that is not a regular file
+or whose rows do not match the format is recomputed (never copied into the table), and
+the directory is refused to any other study and to files a study does not write.
 """
 
 from __future__ import annotations

@@ -46,6 +46,7 @@ from typing import Any
 import numpy as np
 
 from exoctl._codec import to_table
+from exoctl._io import read_toml_text
 from exoctl._validate import config_error, shown
 from exoctl.scenario import (
     CONTROLLERS,
@@ -895,12 +896,13 @@ class Study:
         Raises
         ------
         ConfigError
-            For any invalid entry; the message names the file, the factor and the field.
+            For any invalid entry; the message names the file, the factor and the field;
+            also for a file that is not a regular file, is over 1 MiB or is not UTF-8.
         OSError
             If the file cannot be read.
         """
         path = Path(path)
-        text = path.read_text(encoding="utf-8")
+        text = read_toml_text(path)  # as a scenario or tune file: regular, bounded, UTF-8
         try:
             data = tomllib.loads(text)
         except tomllib.TOMLDecodeError as exc:
