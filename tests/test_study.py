@@ -218,7 +218,10 @@ def test_sobol_design_is_saltelli_layout() -> None:
             r"did you mean 'true_leg.scale.mass'",
         ),
         ({"field": "disturbance.amplitude", "uniform": [2.0, 1.0]}, "lo < hi"),
-        ({"field": "disturbance.amplitude", "grid": ["x"]}, "takes a number"),
+        (
+            {"field": "disturbance.amplitude", "grid": ["x"]},
+            r"value 'x'.*amplitude must be a number",
+        ),
         ({"field": "controller", "choice": ["pid"]}, r"value 'pid'.*controller"),
         ({"field": "params.memory", "grid": [1.5]}, "takes an integer"),
         ({"field": "disturbance.amplitude", "unifrom": [0, 1]}, "did you mean 'uniform'"),
@@ -667,3 +670,387 @@ def test_progress_bar_on_a_terminal_shows_runs_rate_and_eta(tmp_path: Path) -> N
     assert "8/8" in text and "run/s" in text and "<" in text  # done/total, rate, ETA
     quiet = subprocess.run([*cmd, "--quiet"], stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
     assert quiet.stderr == b""
+
+
+# --------------------------------------------------------------------------- hostile input
+
+
+@pytest.mark.parametrize(
+    ("factors", "match"),
+    [
+        (
+            [{"field": "params.c1", "grid": {"linspace": [0.1, 10, 100000000000]}}],
+            r"factor 1 \(field 'params.c1'\): grid.linspace's count = 100000000000 levels, "
+            r"more than a study's bound of 10,000,000",
+        ),
+        (
+            [{"field": "params.c1", "grid": {"logspace": [0.1, 10, 1e11]}}],
+            r"grid.logspace's count = 100000000000.0 levels",
+        ),
+        ([{"replicates": 10**12}], r"factor 1: replicates = 1000000000000 levels, more than"),
+        ([{"replicates": 10**8}], r"replicates = 100000000 levels, more than a study's bound"),
+        (
+            [
+                {"field": "params.c1", "grid": {"linspace": [1, 2, 10000]}},
+                {"field": "params.c2", "grid": {"linspace": [1, 2, 10000]}},
+            ],
+            r"factor 2 \(field 'params.c2'\): the crossed factors up to this one make "
+            r"100,000,000 runs, more than the bound of 10,000,000",
+        ),
+    ],
+)
+def test_study_sizes_are_counted_before_levels_are_built(
+    factors: list[dict[str, object]], match: str
+) -> None:
+    start = time.perf_counter()
+    with pytest.raises(exoctl.ConfigError, match=match):
+        exoctl.Study.from_dict({"factors": factors})
+    assert time.perf_counter() - start < 5.0  # counted, not built (41 s for 1e8 before)
+
+
+@pytest.mark.parametrize(
+    ("data", "match"),
+    [
+        (
+            {
+                "study": {"samples": 2},
+                "factors": [{"field": "params.memory", "uniform": [1e30, 1e31]}],
+            },
+            r"factor 1 \(field 'params.memory'\): 'params.memory' takes integers within int64 "
+            r"\(magnitude at most 9,223,372,036,854,775,807",
+        ),
+        (
+            {
+                "study": {"samples": 2},
+                "factors": [{"field": "sensing.seed", "uniform": [1e19, 2e19]}],
+            },
+            r"'sensing.seed' takes integers within int64.*uniform = \[1e\+19, 2e\+19\]",
+        ),
+        (
+            {"study": {"samples": 2}, "factors": [{"field": "sensing.seed", "normal": [0, 1e18]}]},
+            r"'sensing.seed' takes integers within int64.*at 40 sd; truncate it",
+        ),
+        (
+            {"factors": [{"field": "sensing.seed", "grid": [2**63]}]},
+            r"'sensing.seed' takes integers within int64.*got 9223372036854775808",
+        ),
+        (
+            {"study": {"seed": 2**70}},
+            r"\[study\] seed must be an integer <= 9,223,372,036,854,775,807",
+        ),
+        ({"factors": [{"field": "params.c1", "grid": [10**400]}]}, r"takes a finite number"),
+        ({"study": {"chunk_size": 10**6}}, r"\[study\] chunk_size must be an integer <= 16,384"),
+    ],
+)
+def test_integers_beyond_int64_are_refused_when_the_study_is_read(
+    data: dict[str, object], match: str
+) -> None:
+    with pytest.raises(exoctl.ConfigError, match=match):
+        exoctl.Study.from_dict(data)
+
+
+def test_largest_int64_seed_runs_into_the_table(tmp_path: Path) -> None:
+    study = exoctl.Study.from_dict(
+        {
+            "study": {"seed": 2**63 - 1},
+            "factors": [{"field": "duration", "grid": [0.05]}],
+        }
+    )
+    res = exoctl.run_study(study, tmp_path / "out", quiet=True)
+    assert res.table.column("seed").to_pylist() == [2**63 - 1]
+
+
+def test_samples_override_without_a_drawn_factor_is_refused_as_in_the_file(
+    tmp_path: Path,
+) -> None:
+    text = "[[factors]]\nfield = 'params.c1'\ngrid = [1.0]\n"
+    path = write(tmp_path, text)
+    with pytest.raises(exoctl.ConfigError, match="samples is set, but no factor is drawn") as a:
+        exoctl.Study.load(path, samples=3)
+    with pytest.raises(exoctl.ConfigError) as b:
+        exoctl.Study.load(write(tmp_path, "[study]\nsamples = 3\n" + text))
+    assert str(a.value) == str(b.value)
+    from exoctl.cli import main
+
+    assert main(["study", "run", str(path), "--samples", "3", "--quiet"]) == 2
+    assert not (tmp_path / "study").exists()
+
+
+def test_beta_as_a_ratio_string_goes_through_the_scenario_rule(tmp_path: Path) -> None:
+    data = {"factors": [{"field": "params.beta", "grid": ["3/5", 0.7]}]}
+    study = exoctl.Study.from_dict(data)
+    assert exoctl.Scenario.from_dict(study.run_doc(study.run_values(0))).params["beta"] == "3/5"
+    with pytest.raises(exoctl.ConfigError, match=r"value '3/4'.*q, p odd positive integers"):
+        exoctl.Study.from_dict({"factors": [{"field": "params.beta", "grid": ["3/4"]}]})
+    with pytest.raises(exoctl.ConfigError, match=r"value '0.01'.*dt must be a number"):
+        exoctl.Study.from_dict({"factors": [{"field": "dt", "grid": ["0.01"]}]})
+    short = {"factors": [*data["factors"], {"field": "duration", "grid": [0.05]}]}
+    res = exoctl.run_study(exoctl.Study.from_dict(short), tmp_path / "b", quiet=True)
+    assert res.table.column("params.beta").to_pylist() == ["3/5", "0.7"]
+    assert set(res.table.column("outcome").to_pylist()) == {"ok"}
+
+
+TINY = """
+    [study]
+    name = "tiny"
+    chunk_size = 2
+    [[factors]]
+    field = "controller"
+    choice = ["csmc", "afoftsmc"]
+    [[factors]]
+    field = "duration"
+    grid = [0.05, 0.1]
+"""
+
+
+def _tiny(tmp_path: Path, name: str = "tiny") -> Path:
+    return write(tmp_path, TINY.replace('"tiny"', f'"{name}"'), f"{name}.toml")
+
+
+@pytest.mark.parametrize("kind", ["devzero", "fifo", "directory", "too_large"])
+def test_chunks_that_are_not_regular_files_are_skipped(
+    tmp_path: Path, kind: str, capsys: pytest.CaptureFixture[str]
+) -> None:
+    path = _tiny(tmp_path)
+    first = exoctl.run_study(path, quiet=True)
+    chunks = first.out / "chunks"
+    bad = chunks / "z.json"
+    if kind == "devzero":
+        bad.symlink_to("/dev/zero")
+    elif kind == "fifo":
+        os.mkfifo(bad)
+    elif kind == "directory":
+        bad.mkdir()
+    else:
+        with bad.open("wb") as f:
+            f.truncate(runner.MAX_CHUNK_BYTES + 1)  # sparse: no disk used
+    capsys.readouterr()
+    again = exoctl.run_study(path, quiet=True)  # neither hangs nor reads /dev/zero for ever
+    assert (again.computed, again.reused) == (0, 4)
+    assert without_wall_time(again.table) == without_wall_time(first.table)
+    err = capsys.readouterr().err
+    assert f"{bad}: " in err and "its runs are recomputed" in err
+    assert {"devzero": "character device", "fifo": "FIFO", "directory": "directory"}.get(
+        kind, "larger than"
+    ) in err
+
+
+def _damage(chunk: Path, edit: object) -> None:
+    data = json.loads(chunk.read_text())
+    edit(data)  # type: ignore[operator]
+    chunk.write_text(json.dumps(data))
+
+
+def _set(data: dict[str, object], column: str, value: object) -> None:
+    names = runner._schema_names()
+    data["rows"][0][names.index(column)] = value  # type: ignore[index]
+
+
+@pytest.mark.parametrize(
+    ("edit", "why"),
+    [
+        (lambda d: _set(d, "hip_rmse", "x"), "hip_rmse = 'x'"),
+        (lambda d: _set(d, "hip_rmse", -5), "hip_rmse = -5"),
+        (lambda d: _set(d, "knee_energy", True), "knee_energy = True"),
+        (lambda d: _set(d, "outcome", "weird"), "outcome = 'weird'"),
+        (lambda d: _set(d, "stop_step", 1.5), "stop_step = 1.5"),
+        (lambda d: _set(d, "error", None), "error = None"),
+        (lambda d: d["rows"][0].pop(), "does not hold"),
+        (lambda d: d.update(rows=[[], []]), "does not hold"),
+        (lambda d: d.update(rows=[5, 5]), "does not hold"),
+        (lambda d: d.update(wall_time="soon"), "wall_time 'soon'"),
+        (lambda d: d.update(hashes=d["hashes"][:1]), "one length"),
+    ],
+)
+def test_damaged_chunks_are_recomputed_with_a_warning_never_copied(
+    tmp_path: Path, edit: object, why: str, capsys: pytest.CaptureFixture[str]
+) -> None:
+    path = _tiny(tmp_path)
+    first = exoctl.run_study(path, quiet=True)
+    chunk = sorted((first.out / "chunks").glob("*.json"))[0]
+    _damage(chunk, edit)
+    capsys.readouterr()
+    again = exoctl.run_study(path, quiet=True)
+    assert (again.computed, again.reused) == (2, 2)  # the damaged chunk's two runs
+    assert without_wall_time(again.table) == without_wall_time(first.table)
+    err = capsys.readouterr().err
+    assert err.count("its runs are recomputed") == 1 and str(chunk) in err and why in err
+    csv = (first.out / "results.csv").read_text()
+    assert "weird" not in csv and ",-5," not in csv
+    # The recomputed chunk took the damaged one's name: the next rerun reuses it all.
+    third = exoctl.run_study(path, quiet=True)
+    assert third.computed == 0 and "recomputed" not in capsys.readouterr().err
+
+
+def test_chunks_of_other_versions_are_left_alone_silently(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    path = _tiny(tmp_path)
+    first = exoctl.run_study(path, quiet=True)
+    chunk = sorted((first.out / "chunks").glob("*.json"))[0]
+    _damage(chunk, lambda d: d.update(exoctl_version="0.0.1", rows="not checked"))
+    capsys.readouterr()
+    again = exoctl.run_study(path, quiet=True)
+    assert again.computed == 2 and capsys.readouterr().err == ""
+
+
+def test_an_output_directory_belongs_to_its_study(tmp_path: Path) -> None:
+    a, b = _tiny(tmp_path, "a"), _tiny(tmp_path, "b")
+    out = tmp_path / "out"
+    first = exoctl.run_study(a, out, quiet=True)
+    from exoctl.study.report import report
+
+    report(out, echo=False)
+    before = sorted(p.name for p in out.iterdir())
+    assert {"summary.csv", "report.txt", ".exoctl-study.json"} <= set(before)
+    with pytest.raises(OSError, match=r"holds the results of study 'a', not of 'b'; choose"):
+        exoctl.run_study(b, out, quiet=True)
+    assert sorted(p.name for p in out.iterdir()) == before  # nothing written, nothing lost
+    # The same study resumes in place (and keeps its report: the table is the same).
+    again = exoctl.run_study(a, out, quiet=True)
+    assert (again.computed, again.reused) == (0, 4)
+    assert without_wall_time(again.table) == without_wall_time(first.table)
+    assert sorted(p.name for p in out.iterdir()) == before
+    # A changed study of the same name recomputes its new runs; its old report goes.
+    changed = a.read_text().replace("grid = [0.05, 0.1]", "grid = [0.05, 0.1, 0.15]")
+    a.write_text(changed)
+    more = exoctl.run_study(a, out, quiet=True)
+    assert (more.computed, more.reused) == (2, 4)
+    assert not (out / "summary.csv").exists() and not (out / "report.txt").exists()
+
+
+@pytest.mark.parametrize("holding", ["notes.txt", "exoctl-run", "symlink", "file"])
+def test_a_study_does_not_write_into_a_directory_it_does_not_own(
+    tmp_path: Path, holding: str
+) -> None:
+    out = tmp_path / "out"
+    if holding == "file":
+        out.write_text("mine")
+    else:
+        out.mkdir()
+    if holding == "notes.txt":
+        (out / "notes.txt").write_text("mine")
+    elif holding == "exoctl-run":
+        (out / "metrics.csv").write_text("x")
+        (out / "manifest.json").write_text("{}")
+    elif holding == "symlink":
+        (out / "results.csv").symlink_to(tmp_path / "elsewhere.csv")
+    before = sorted(p.name for p in out.iterdir()) if out.is_dir() else None
+    match = "not a directory" if holding == "file" else "holds files a study does not write"
+    with pytest.raises(OSError, match=match):
+        exoctl.run_study(_tiny(tmp_path), out, quiet=True)
+    if before is not None:
+        assert sorted(p.name for p in out.iterdir()) == before
+    else:
+        assert out.read_text() == "mine"
+
+
+def test_an_empty_or_new_directory_is_taken(tmp_path: Path) -> None:
+    (tmp_path / "empty").mkdir()
+    assert len(exoctl.run_study(_tiny(tmp_path), tmp_path / "empty", quiet=True)) == 4
+    assert len(exoctl.run_study(_tiny(tmp_path), tmp_path / "new" / "deep", quiet=True)) == 4
+
+
+def test_an_output_directory_without_a_name_is_refused(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
+) -> None:
+    monkeypatch.chdir(tmp_path)
+    path = _tiny(tmp_path)
+    for out in ("", "."):
+        with pytest.raises(OSError, match="an output directory needs a name of its own"):
+            exoctl.run_study(path, out, quiet=True)
+    from exoctl.cli import main
+
+    with pytest.raises(SystemExit) as exit_:
+        main(["study", "run", str(path), "--out", "", "--quiet"])
+    assert exit_.value.code == 2
+    assert "the output directory must not be empty" in capsys.readouterr().err
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["tiny.toml"]
+
+
+def test_cli_refuses_another_studys_directory_with_exit_1(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    from exoctl.cli import main
+
+    out = str(tmp_path / "out")
+    assert main(["study", "run", str(_tiny(tmp_path, "a")), "--out", out, "--quiet"]) == 0
+    assert main(["study", "run", str(_tiny(tmp_path, "b")), "--out", out, "--quiet"]) == 1
+    err = capsys.readouterr().err
+    assert f"cannot write {out}: it holds the results of study 'a', not of 'b'" in err
+
+
+def test_a_second_writer_of_a_study_directory_fails_at_once(tmp_path: Path) -> None:
+    from exoctl._io import OutputSet
+
+    out = tmp_path / "out"
+    holder = OutputSet(out, force=False, ours=lambda n: True)
+    fd = holder._acquire()  # another exoctl command holding the directory's lock
+    try:
+        with pytest.raises(OSError, match=r"another exoctl command .* is writing it"):
+            exoctl.run_study(_tiny(tmp_path), out, quiet=True)
+    finally:
+        holder._lock_fd = fd
+        holder._release()
+    assert len(exoctl.run_study(_tiny(tmp_path), out, quiet=True)) == 4
+
+
+@pytest.mark.parametrize(
+    ("damage", "match"),
+    [
+        ("truncate", r"results.parquet: not a results table"),
+        ("empty_info", r"study.json: not a study's study.json \(no 'name' of type str\)"),
+        ("info_factors", r"study.json: not a study's study.json \(no 'factors'"),
+        ("info_text", r"study.json: not JSON"),
+        ("no_table", r"results.parquet: missing: the study has not finished \(interrupted\?\)"),
+        ("fifo", r"results.parquet: not a regular file"),
+        ("other_table", r"results.parquet: not this study's results table \(no column 'run'\)"),
+    ],
+)
+def test_report_on_damaged_files_names_the_file_and_the_fix(
+    tmp_path: Path, damage: str, match: str, capsys: pytest.CaptureFixture[str]
+) -> None:
+    res = exoctl.run_study(_tiny(tmp_path), quiet=True)
+    out = res.out
+    table, info = out / "results.parquet", out / "study.json"
+    if damage == "truncate":
+        table.write_bytes(table.read_bytes()[:100])
+    elif damage == "empty_info":
+        info.write_text("{}")
+    elif damage == "info_factors":
+        doc = json.loads(info.read_text())
+        del doc["factors"]
+        info.write_text(json.dumps(doc))
+    elif damage == "info_text":
+        info.write_text("{")
+    elif damage in ("no_table", "fifo"):
+        table.unlink()
+        if damage == "fifo":
+            os.mkfifo(table)
+    else:
+        pa.parquet.write_table(pa.table({"x": [1]}), table)
+    from exoctl.cli import main
+    from exoctl.study.report import report
+
+    with pytest.raises(exoctl.ConfigError, match=match) as err:
+        report(out, echo=False)
+    assert "rerun `exoctl study run STUDY.toml --out" in str(err.value)
+    capsys.readouterr()
+    assert main(["study", "report", str(out)]) == 2
+    assert "rerun `exoctl study run" in capsys.readouterr().err
+    assert not (out / "summary.csv").exists()
+
+
+def test_a_study_file_is_read_as_a_scenario_file_is(tmp_path: Path) -> None:
+    fifo = tmp_path / "fifo.toml"
+    os.mkfifo(fifo)
+    with pytest.raises(exoctl.ConfigError, match=r"fifo.toml: a FIFO, not a regular file"):
+        exoctl.Study.load(fifo)  # at once, not waiting for a writer
+    with pytest.raises(exoctl.ConfigError, match=r"not UTF-8 text"):
+        exoctl.Study.load(_bytes(tmp_path, b"name = '\xff'"))
+
+
+def _bytes(tmp_path: Path, data: bytes) -> Path:
+    path = tmp_path / "bytes.toml"
+    path.write_bytes(data)
+    return path
