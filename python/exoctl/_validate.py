@@ -120,7 +120,12 @@ def real(
     if type(value) is not float and type(value) is not int:
         if isinstance(value, bool) or not isinstance(value, numbers.Real):
             raise config_error(f"{name} must be a number, got {_describe(value)}")
-    x = float(value)
+    try:
+        x = float(value)
+    except OverflowError:
+        # An int beyond the float range (10**400): float() raises instead of giving inf.
+        bound = "finite" if finite else "within the float range (about 1.8e308; inf is allowed)"
+        raise config_error(f"{name} must be {bound}, got {shown(value)}") from None
     if math.isnan(x) or (finite and not math.isfinite(x)):
         raise config_error(f"{name} must be {'finite' if finite else 'a number'}, got {x!r}")
     if positive and not x > 0.0:
