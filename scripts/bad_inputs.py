@@ -222,6 +222,13 @@ CASES: list[tuple[str, Callable[[], object]]] = [
             body_mass=70.0, height=1.7, params=exoctl.LegParams(7, 4, 0.4, 0.4, 0.2, 0.2, 0.1, 0.1)
         ),
     ),
+    # -- hostile-input pass: files, sizes and messages of the Python layer --
+    (
+        "TOML key of 50,000 dotted parts",
+        lambda: Scenario.from_toml(".".join(["a"] * 50_000) + " = 1", source="bad.toml"),
+    ),
+    ("duration = 10**400 (an int beyond float)", lambda: PAPER.replace(duration=10**400)),
+    # -- end of the hostile-input block --
     ("TOML syntax error", lambda: Scenario.from_toml("dt = = 1", source="bad.toml")),
     ("TOML unknown key", lambda: Scenario.from_toml("speed = 3", source="bad.toml")),
     ("TOML wrong type", lambda: Scenario.from_toml('duration = "3"', source="bad.toml")),

@@ -114,6 +114,35 @@ def test_deeply_nested_toml_names_the_line(tmp_path: Path, value: str) -> None:
         Scenario.load(path)
 
 
+@pytest.mark.parametrize(
+    "key",
+    [
+        ".".join(["a"] * 50_000),  # the report's 100 kB file that took ~10 GB to parse
+        ".".join(["a"] * 33),
+        " . ".join(['"a"'] * 33),  # quoted parts and blanks around the dots
+        "[" + ".".join(["a"] * 33) + "]",  # a table header
+    ],
+)
+def test_dotted_key_with_too_many_parts_names_the_line(tmp_path: Path, key: str) -> None:
+    path = tmp_path / "dotted.toml"
+    line = f"{key}\nx = 1" if key.startswith("[") else f"{key} = 1"
+    path.write_text(f'controller = "csmc"\n\n{line}\n')
+    with pytest.raises(
+        ConfigError, match=r"dotted.toml: line 3: a key with more than 32 dotted parts"
+    ):
+        Scenario.load(path)
+
+
+def test_dots_in_numbers_strings_and_short_keys_are_not_nesting() -> None:
+    many = ".".join(["a"] * 40)
+    text = (
+        f'a.b = 1.5\nx = [1.5, 2.5, 3.5e3, 1979-05-27T07:32:00.5]\ns = "{many}"\n'
+        f"# {many}\n[t.u]\nv = {{w.y = 0.5, z = 1.0}}\n"
+    )
+    assert _io._too_deep(text, 2) is None
+    assert _io._too_deep(".".join(["a"] * 3) + " = 1", 2) == (1, "dotted")
+
+
 def test_brackets_in_strings_and_comments_are_not_nesting(tmp_path: Path) -> None:
     path = tmp_path / "s.toml"
     brackets = "[" * 100
@@ -122,8 +151,8 @@ def test_brackets_in_strings_and_comments_are_not_nesting(tmp_path: Path) -> Non
     path.write_text(text.replace("[leg]", f"[leg] # {brackets}"))
     assert Scenario.load(path) == Scenario.paper()
     assert _io._too_deep(f'a = "{brackets}\\"{brackets}"\nb = [[1]]\n', 3) is None
-    assert _io._too_deep(f"a = '''\n{brackets}\n'''\nb = [[[[1]]]]\n", 3) == 4
-    assert _io._too_deep(f'a = """{brackets}\n"""\nb = [[[[1]]]]\n', 3) == 3
+    assert _io._too_deep(f"a = '''\n{brackets}\n'''\nb = [[[[1]]]]\n", 3) == (4, "nesting")
+    assert _io._too_deep(f'a = """{brackets}\n"""\nb = [[[[1]]]]\n', 3) == (3, "nesting")
 
 
 @pytest.mark.parametrize(

@@ -4,8 +4,9 @@ Reading (:func:`read_text`, :func:`read_toml_text`): only regular files (not a F
 directory or a device, also not behind a symlink), at most :data:`MAX_REFERENCE_BYTES`
 (64 MiB) for data files and :data:`MAX_SCENARIO_BYTES` (1 MiB) for scenario files, UTF-8
 with or without a byte-order mark. Anything else is a :class:`exoctl.ConfigError` naming
-the file (and the line, for text that is not UTF-8 or TOML nested too deeply); only a
-missing or unreadable file is an :class:`OSError`.
+the file (and the line, for text that is not UTF-8 or TOML nested too deeply, by
+brackets or by the parts of a dotted key); only a missing or unreadable file is an
+:class:`OSError`.
 
 Writing: a temporary file in the destination directory, then ``os.replace``
 (:func:`atomic_write`). A reader (or a crash) never sees a half-written output file: the
@@ -47,8 +48,10 @@ __all__ = [
 MAX_REFERENCE_BYTES = 64 * 2**20
 #: Largest scenario file read, bytes (a scenario is a few kB).
 MAX_SCENARIO_BYTES = 2**20
-#: Deepest nesting of arrays and inline tables accepted in a scenario file; a scenario
-#: needs 2. Python's TOML parser recurses per level and would hit the recursion limit.
+#: Deepest nesting of arrays and inline tables accepted in a scenario file, and most dots
+#: in one key; a scenario needs 2 and 1. Python's TOML parser recurses per bracket level
+#: (it would hit the recursion limit) and copies the key path per dotted part (quadratic
+#: memory: 50,000 parts take about 10 GB).
 MAX_TOML_NESTING = 32
 
 _BOM = b"\xef\xbb\xbf"
@@ -151,7 +154,8 @@ def read_toml_text(path: str | Path) -> str:
     """Read a scenario file (:func:`read_text` with :data:`MAX_SCENARIO_BYTES`).
 
     Also refuses arrays and inline tables nested deeper than :data:`MAX_TOML_NESTING`,
-    naming the line, before the TOML parser would hit Python's recursion limit.
+    and keys of more than that many dotted parts, naming the line, before the TOML
+    parser would hit Python's recursion limit or take gigabytes.
 
     Parameters
     ----------
@@ -177,6 +181,9 @@ def read_toml_text(path: str | Path) -> str:
 def check_toml_nesting(text: str, source: str) -> None:
     """Refuse TOML nested deeper than :data:`MAX_TOML_NESTING` before it is parsed.
 
+    Two kinds of nesting are counted: arrays and inline tables (``[``, ``{``), and the
+    parts of a dotted key or table header (``a.b.c``: each part is a table level).
+
     Parameters
     ----------
     text : str
@@ -189,26 +196,42 @@ def check_toml_nesting(text: str, source: str) -> None:
     ConfigError
         Naming `source` and the line where the nesting is too deep.
     """
-    line = _too_deep(text, MAX_TOML_NESTING)
-    if line is not None:
-        raise config_error(
-            f"{source}: line {line}: arrays or inline tables nested deeper than "
-            f"{MAX_TOML_NESTING} levels"
-        )
+    problem = _too_deep(text, MAX_TOML_NESTING)
+    if problem is None:
+        return
+    line, kind = problem
+    if kind == "dotted":
+        # Python's TOML parser copies the key path per part: 50,000 parts (a 100 kB
+        # file) take about 10 GB before any check of ours could see the document.
+        what = f"a key with more than {MAX_TOML_NESTING} dotted parts"
+    else:
+        what = f"arrays or inline tables nested deeper than {MAX_TOML_NESTING} levels"
+    raise config_error(f"{source}: line {line}: {what}")
 
 
-def _too_deep(text: str, limit: int) -> int | None:
-    """The line where ``[``/``{`` nesting first exceeds `limit` outside strings and comments.
+#: Characters that can continue a dotted key (bare-key characters, the dots and the
+#: blanks TOML allows around them); anything else outside a string ends the key.
+_KEY_CHARS = frozenset("ABCDEFGHIJKLMNOPQRSTUVWXYZabcdefghijklmnopqrstuvwxyz0123456789_-. \t")
 
-    A table header (``[a]``, ``[[a]]``) counts as nesting too, at most 2 levels.
+
+def _too_deep(text: str, limit: int) -> tuple[int, str] | None:
+    """The first line where nesting exceeds `limit`, outside strings and comments.
+
+    Returns ``(line, "nesting")`` where ``[``/``{`` nesting exceeds `limit` (a table
+    header, ``[a]`` or ``[[a]]``, counts too, at most 2 levels), ``(line, "dotted")``
+    where a dotted key has more than `limit` parts, or None. A number has at most one dot
+    (``1.5``, a time's fraction), so only keys reach a dotted count above 1; quoted key
+    parts (``"a"."b"``) keep the key going.
     """
     depth = 0
+    dots = 0
     line = 1
     i, n = 0, len(text)
     while i < n:
         c = text[i]
         if c == "\n":
             line += 1
+            dots = 0
         elif c == "#":
             end = text.find("\n", i)
             i = n if end < 0 else end
@@ -225,12 +248,18 @@ def _too_deep(text: str, limit: int) -> int | None:
             line += text.count("\n", i, j)
             i = j if j < n and text[j] == "\n" else j + len(quote)
             continue
-        elif c in "[{":
-            depth += 1
-            if depth > limit:
-                return line
-        elif c in "]}":
-            depth = max(depth - 1, 0)
+        elif c == ".":
+            dots += 1
+            if dots >= limit:  # `limit` dots: `limit` + 1 parts
+                return line, "dotted"
+        elif c not in _KEY_CHARS:
+            dots = 0
+            if c in "[{":
+                depth += 1
+                if depth > limit:
+                    return line, "nesting"
+            elif c in "]}":
+                depth = max(depth - 1, 0)
         i += 1
     return None
 
