@@ -228,6 +228,21 @@ CASES: list[tuple[str, Callable[[], object]]] = [
         lambda: Scenario.from_toml(".".join(["a"] * 50_000) + " = 1", source="bad.toml"),
     ),
     ("duration = 10**400 (an int beyond float)", lambda: PAPER.replace(duration=10**400)),
+    ("9999 harmonics", lambda: ReferenceSpec(harmonics=9999)),
+    (
+        "disturbance table of 10,000,001 rows",
+        lambda: DisturbanceSpec.from_array(
+            __import__("numpy").broadcast_to(0.0, (exoctl._core.MAX_STEPS + 1, 2))
+        ),
+    ),
+    (
+        "environment of 100,001 start times",
+        lambda: exoctl.envs.GaitTrackingEnv(SHORT, start_times=[0.0] * 100_001),
+    ),
+    (
+        "environment reset to episode 5 of 1",
+        lambda: exoctl.envs.GaitTrackingEnv(SHORT).reset(options={"episode": 5}),
+    ),
     # -- end of the hostile-input block --
     ("TOML syntax error", lambda: Scenario.from_toml("dt = = 1", source="bad.toml")),
     ("TOML unknown key", lambda: Scenario.from_toml("speed = 3", source="bad.toml")),

@@ -314,3 +314,37 @@ def test_messages_quote_at_most_about_80_characters() -> None:
         with pytest.raises(exoctl.ConfigError) as info:
             envs.GaitTrackingEnv(**kwargs)
         assert len(str(info.value)) < 300
+
+
+def test_episode_option_out_of_range_names_the_episode_range() -> None:
+    env = envs.GaitTrackingEnv(PAPER.replace(duration=0.01), start_times=[0.0, 0.3])
+    # The core's message spoke of a "job index" and the "number of jobs".
+    for bad in (2, 5, -1, 10**400):
+        with pytest.raises(
+            exoctl.ConfigError,
+            match=r"options\['episode'\] = .* is out of range: "
+            r"this environment has episodes 0\.\.1",
+        ) as info:
+            env.reset(options={"episode": bad})
+        assert "job" not in str(info.value) and len(str(info.value)) < 200
+    assert env.reset(options={"episode": np.int64(1)})[1] == {"episode": 1}
+    vec = envs.GaitTrackingVectorEnv(2, PAPER.replace(duration=0.01))
+    with pytest.raises(exoctl.ConfigError, match=r"has episodes 0\.\.0"):
+        vec.reset(options={"episode": [0, 3]})
+
+
+def test_too_many_episodes_are_refused_before_any_is_built() -> None:
+    import time
+
+    n = envs.gait.MAX_EPISODES + 1
+    began = time.perf_counter()
+    with pytest.raises(exoctl.ConfigError, match=rf"at most 100000 episodes .* = {n}"):
+        envs.GaitTrackingEnv(PAPER, start_times=np.zeros(n))
+    with pytest.raises(exoctl.ConfigError, match=r"at most 100000 episodes .*2 x 50001"):
+        envs.GaitTrackingVectorEnv(2, [PAPER, PAPER], start_times=[0.0] * 50_001)
+    # 10**7 start times ran for more than 30 s; the count is checked first.
+    with pytest.raises(exoctl.ConfigError, match="at most 100000 episodes"):
+        envs.GaitTrackingEnv(PAPER, start_times=np.zeros(10**7))
+    assert time.perf_counter() - began < 5.0
+    with pytest.raises(exoctl.ConfigError, match="scenarios must be a Scenario or a sequence"):
+        envs.GaitTrackingEnv(5)  # type: ignore[arg-type]

@@ -10,6 +10,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+import exoctl
 from conftest import GRF_MOT, PACKAGE_CSV
 from exoctl import ConfigError, reference
 from exoctl.reference import FourierSeries, GaitSamples, fit_cycle, fit_fourier
@@ -323,3 +324,19 @@ def test_containers_are_read_only_without_freezing_inputs() -> None:
     mean = np.zeros(2)
     fit = FourierSeries(1.0, mean, np.zeros((2, 1)), np.zeros((2, 1)))
     assert not fit.mean.flags.writeable and mean.flags.writeable
+
+
+def test_harmonics_above_the_bound_are_refused_before_the_fit(tmp_path: Path) -> None:
+    # The report's 20,000-sample file with 9,999 harmonics allocated a 1.49 GiB design
+    # matrix; the bound is checked before any array is built.
+    t = np.arange(20_000) * 1e-3
+    q = np.vstack([np.sin(2 * np.pi * t), np.cos(2 * np.pi * t)])
+    with pytest.raises(exoctl.ConfigError, match=r"harmonics must be <= 100, got 9999"):
+        reference.fit_fourier(t, q, harmonics=9999, period=20.0)
+    with pytest.raises(exoctl.ConfigError, match=r"ReferenceSpec.harmonics must be <= 100"):
+        exoctl.ReferenceSpec(harmonics=reference.MAX_HARMONICS + 1)
+    assert exoctl.ReferenceSpec(harmonics=reference.MAX_HARMONICS).harmonics == 100
+    path = tmp_path / "s.toml"
+    path.write_text('controller = "csmc"\n[reference]\nharmonics = 9999\n')
+    with pytest.raises(exoctl.ConfigError, match=r"harmonics must be <= 100, got 9999"):
+        exoctl.Scenario.load(path)

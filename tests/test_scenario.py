@@ -292,3 +292,24 @@ def test_explicit_leg_params_in_toml() -> None:
     assert sc.leg.params is not None and sc.leg.params.g == 9.81
     with pytest.raises(ConfigError, match=r"\[leg\] LegSpec: give either body_mass/height"):
         Scenario.from_toml(f"[leg]\nbody_mass = 70.0\n[leg.params]\n{body}\n")
+
+
+def test_disturbance_table_longer_than_any_run_is_refused_on_its_shape() -> None:
+    import tracemalloc
+
+    import numpy as np
+
+    n = exoctl._core.MAX_STEPS + 1
+    # A broadcast view: 10 million rows that take no memory, so the test shows the
+    # check comes before the copy (the report's 2,000,000 rows took 634 MB).
+    huge = np.broadcast_to(np.zeros(2), (n, 2))
+    tracemalloc.start()
+    try:
+        with pytest.raises(exoctl.ConfigError, match=r"more than 10000000 rows.*MAX_STEPS"):
+            exoctl.DisturbanceSpec.from_array(huge)
+        with pytest.raises(exoctl.ConfigError, match=r"DisturbanceSpec.values has shape"):
+            exoctl.DisturbanceSpec(kind="table", amplitude=0.0, values=huge.T)
+        assert tracemalloc.get_traced_memory()[1] < 2**20
+    finally:
+        tracemalloc.stop()
+    assert len(exoctl.DisturbanceSpec.from_array(np.zeros((3, 2))).values or ()) == 3

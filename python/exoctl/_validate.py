@@ -135,7 +135,9 @@ def real(
     return x
 
 
-def integer(name: str, value: Any, *, minimum: int | None = None) -> int:
+def integer(
+    name: str, value: Any, *, minimum: int | None = None, maximum: int | None = None
+) -> int:
     """Check that `value` is an integer (not a bool, not a float) and return it.
 
     Parameters
@@ -144,8 +146,8 @@ def integer(name: str, value: Any, *, minimum: int | None = None) -> int:
         Field name used in the error message.
     value : Any
         The value to check.
-    minimum : int, optional
-        Smallest allowed value.
+    minimum, maximum : int, optional
+        Smallest and largest allowed value.
 
     Returns
     -------
@@ -154,13 +156,16 @@ def integer(name: str, value: Any, *, minimum: int | None = None) -> int:
     Raises
     ------
     ConfigError
-        If the value is not an integer or is below `minimum`.
+        If the value is not an integer or is outside ``[minimum, maximum]``.
     """
     if isinstance(value, bool) or not isinstance(value, numbers.Integral):
         raise config_error(f"{name} must be an integer, got {_describe(value)}")
     n = int(value)
+    # shown(): a 400-digit count must not become a 400-digit message.
     if minimum is not None and n < minimum:
-        raise config_error(f"{name} must be >= {minimum}, got {n}")
+        raise config_error(f"{name} must be >= {minimum}, got {shown(n)}")
+    if maximum is not None and n > maximum:
+        raise config_error(f"{name} must be <= {maximum}, got {shown(n)}")
     return n
 
 

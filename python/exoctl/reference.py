@@ -50,6 +50,7 @@ __all__ = [
     "ANGLE_LIMIT",
     "BUNDLED_CSV",
     "DEFAULT_HARMONICS",
+    "MAX_HARMONICS",
     "MIN_TIME_STEP",
     "PERIOD_RANGE",
     "SEAM_LIMIT_DEG",
@@ -77,6 +78,11 @@ __all__ = [
 #: RMS 0.09 / 0.08 deg. More harmonics lower the in-sample residual but not the
 #: leave-one-out error (< 3 % better, then worse), i.e. they fit noise.
 DEFAULT_HARMONICS = 12
+#: Most harmonics of a fit. Joint angles in walking carry their content below about 10 Hz,
+#: i.e. the first ~10-15 harmonics of a 1 s stride (the default fit uses 12, and more fit
+#: noise, see above); 100 is far above any gait use and keeps the least-squares design
+#: matrix at N x 201 (32 MB for a 20,000-sample file; 9,999 harmonics made it 1.5 GiB).
+MAX_HARMONICS = 100
 
 #: File name of the bundled stride inside the package's ``data`` directory.
 BUNDLED_CSV = "healthy_gait_hip_knee.csv"
@@ -718,7 +724,8 @@ def fit_fourier(
     q : array_like, shape (2, n)
         Joint angles at those times.
     harmonics : int
-        Number of harmonics ``H >= 0``; the fit has ``2H + 1`` coefficients per joint.
+        Number of harmonics, ``0 <= H <=`` :data:`MAX_HARMONICS`; the fit has ``2H + 1``
+        coefficients per joint.
     period : float
         Period ``P > 0`` in seconds.
 
@@ -733,7 +740,7 @@ def fit_fourier(
         samples do not determine the coefficients (e.g. repeated phases).
     """
     t_arr, q_arr = _check_samples(t, q, "reference samples")
-    harmonics = integer("harmonics", harmonics, minimum=0)
+    harmonics = integer("harmonics", harmonics, minimum=0, maximum=MAX_HARMONICS)
     if isinstance(period, bool) or not (math.isfinite(period) and period > 0.0):
         raise config_error(f"reference period must be finite and > 0, got {period!r}")
     n = t_arr.shape[0]

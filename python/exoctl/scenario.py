@@ -48,6 +48,7 @@ from exoctl._io import atomic_write, check_toml_nesting, read_toml_text
 from exoctl._validate import config_error
 from exoctl.reference import (
     DEFAULT_HARMONICS,
+    MAX_HARMONICS,
     SIDES,
     FitReport,
     FourierSeries,
@@ -322,7 +323,8 @@ class ReferenceSpec:
         ``None`` for the bundled stride. :meth:`Scenario.load` resolves a relative path
         against the scenario file's directory.
     harmonics : int
-        Fourier harmonics of the periodic fit (>= 1).
+        Fourier harmonics of the periodic fit, 1 to
+        :data:`exoctl.reference.MAX_HARMONICS` (100, far above a gait's ~10-15).
     window : (float, float) or None
         Time window, in s, that holds exactly one stride (needed for a long trial such
         as OpenSim's ``subject01_walk_IK.mot``); ``None`` uses every sample.
@@ -357,7 +359,7 @@ class ReferenceSpec:
         object.__setattr__(
             self,
             "harmonics",
-            v.integer("ReferenceSpec.harmonics", self.harmonics, minimum=1),
+            v.integer("ReferenceSpec.harmonics", self.harmonics, minimum=1, maximum=MAX_HARMONICS),
         )
         if self.window is not None:
             w = v.real_vector("ReferenceSpec.window", self.window, 2)
@@ -503,8 +505,9 @@ class DisturbanceSpec:
         ``"table"`` only: the samples themselves, ``values[k] = (hip, knee)`` N·m (see
         :meth:`from_array` and :meth:`from_function`).
 
-    A table needs a sample for every step of the run (more are ignored); the core checks
-    that when the job is built.
+    A table needs a sample for every step of the run (more are ignored, up to
+    ``exoctl._core.MAX_STEPS`` rows, the most steps of any run; a longer table is
+    refused); the core checks that when the job is built.
     """
 
     kind: str = "paper"
@@ -616,6 +619,14 @@ def _real_array(values: Any, name: str) -> NDArray[np.float64]:
         a = np.asarray(values)
     except (TypeError, ValueError):
         raise config_error(f"{name} must be rows of 2 real numbers") from None
+    # A run uses one (hip, knee) row per step and has at most MAX_STEPS steps: a longer
+    # table is refused on its shape, before the copy and the tuple of rows (2,000,000
+    # rows took 634 MB; rows beyond the run's steps are never used).
+    if a.size > 2 * _core.MAX_STEPS:
+        raise config_error(
+            f"{name} has shape {a.shape}: more than {_core.MAX_STEPS} rows, the most steps "
+            "a run has (exoctl._core.MAX_STEPS)"
+        )
     if a.dtype.kind not in "iuf":
         kind = {"b": "boolean", "c": "complex", "U": "string", "S": "bytes"}.get(a.dtype.kind)
         raise config_error(f"{name} must be rows of 2 real numbers, got {kind or 'object'} values")

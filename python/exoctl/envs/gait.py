@@ -30,6 +30,7 @@ __all__ = [
     "DEFAULT_START_TIMES",
     "DEFAULT_SUBJECTS",
     "ENV_ID",
+    "MAX_EPISODES",
     "Episode",
     "GaitTrackingEnv",
     "GaitTrackingVectorEnv",
@@ -58,6 +59,11 @@ DEFAULT_DISTURBANCES: tuple[DisturbanceSpec, ...] = (
 )
 #: Where in the stride the default episodes start, s (the bundled stride lasts 1.1 s).
 DEFAULT_START_TIMES: tuple[float, ...] = (0.0, 0.3, 0.6, 0.9)
+
+#: Most episodes (scenarios x start times) of one environment. Each episode's job is
+#: built up front (100,000 take about 1.5 s); the default set has 36 and a training set
+#: a few hundred, while 10**7 start times ran for minutes before any check failed.
+MAX_EPISODES = 100_000
 
 #: Default action bound of the torque action, N·m per joint: the peak torque of the
 #: exoskeleton profile (:meth:`exoctl.LimitsSpec.exoskeleton`).
@@ -151,13 +157,25 @@ class _Core:
         else:
             if isinstance(scenarios, Scenario):
                 scenarios = [scenarios]
+            if not isinstance(scenarios, Sequence):
+                raise v.config_error(
+                    f"scenarios must be a Scenario or a sequence of Scenarios, got "
+                    f"{v.shown(scenarios)} ({type(scenarios).__name__})"
+                )
             starts = (0.0,) if start_times is None else start_times
-        scenarios = [_controlled(sc, residual_to) for sc in scenarios]
         if isinstance(starts, str | bytes) or not isinstance(starts, Sequence | np.ndarray):
             raise v.config_error(
                 f"start_times must be a sequence of times in s, got {v.shown(starts)} "
                 f"({type(starts).__name__})"
             )
+        # Counted before any start time is checked or any job built: both cost per episode.
+        count = len(scenarios) * len(starts)
+        if count > MAX_EPISODES:
+            raise v.config_error(
+                f"an environment has at most {MAX_EPISODES} episodes (scenarios x start "
+                f"times), got {len(scenarios)} x {len(starts)} = {count}"
+            )
+        scenarios = [_controlled(sc, residual_to) for sc in scenarios]
         starts = tuple(v.real(f"start_times[{i}]", t) for i, t in enumerate(starts))
         if not scenarios or not starts:
             raise v.config_error("an environment needs at least one scenario and one start time")
@@ -198,7 +216,17 @@ class _Core:
     def episode_option(self, options: Any) -> int | None:
         """The episode index ``options["episode"]``, checked, or None."""
         episode = _checked_options(options).get("episode")
-        return None if episode is None else v.integer("options['episode']", episode, minimum=0)
+        if episode is None:
+            return None
+        last = len(self.episodes) - 1
+        # Checked here: the core would name its own "job" index instead of the episode.
+        index = v.integer("options['episode']", episode)
+        if not 0 <= index <= last:
+            raise v.config_error(
+                f"options['episode'] = {v.shown(index)} is out of range: this environment "
+                f"has episodes 0..{last}"
+            )
+        return index
 
 
 def _seed(name: str, seed: Any) -> Any:
