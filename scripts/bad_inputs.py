@@ -223,6 +223,7 @@ CASES: list[tuple[str, Callable[[], object]]] = [
         ),
     ),
     # -- hostile-input pass: files, sizes and messages of the Python layer --
+    # (__import__: rows only, this block adds no import at the top of the script)
     (
         "TOML key of 50,000 dotted parts",
         lambda: Scenario.from_toml(".".join(["a"] * 50_000) + " = 1", source="bad.toml"),
@@ -237,12 +238,17 @@ CASES: list[tuple[str, Callable[[], object]]] = [
     ),
     (
         "environment of 100,001 start times",
-        lambda: exoctl.envs.GaitTrackingEnv(SHORT, start_times=[0.0] * 100_001),
+        lambda: __import__("exoctl.envs").envs.GaitTrackingEnv(SHORT, start_times=[0.0] * 100_001),
     ),
     (
         "environment reset to episode 5 of 1",
-        lambda: exoctl.envs.GaitTrackingEnv(SHORT).reset(options={"episode": 5}),
+        lambda: __import__("exoctl.envs").envs.GaitTrackingEnv(SHORT).reset(options={"episode": 5}),
     ),
+    (
+        "spectral radius of a memory of 10**6",
+        lambda: analysis.spectral_radius(1, analysis.gl_weights(-1.7, 10**6), c1=15, dt=1e-3),
+    ),
+    ("describing gain with beta = -5", lambda: analysis.describing_gain(1, -5)),
     # -- end of the hostile-input block --
     ("TOML syntax error", lambda: Scenario.from_toml("dt = = 1", source="bad.toml")),
     ("TOML unknown key", lambda: Scenario.from_toml("speed = 3", source="bad.toml")),

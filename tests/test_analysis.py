@@ -136,6 +136,10 @@ def test_docs_quote_the_scripts_tables() -> None:
     assert onset in doc
 
 
+W10 = analysis.gl_weights(-1.7, 10)
+H10 = np.zeros(11)
+
+
 @pytest.mark.parametrize(
     ("call", "message"),
     [
@@ -152,6 +156,34 @@ def test_docs_quote_the_scripts_tables() -> None:
         (lambda: analysis.gl_weights(math.nan, 3), "`lambda` = NaN"),
         (lambda: analysis.onset_memory(1e-3, **PAPER, max_memory=0), "max_memory must be >= 1"),
         (lambda: analysis.first_memory(lambda n: n > 1, 1.5), "max_memory must be an integer"),  # type: ignore[arg-type]
+        # The hostile pass: a 7.3 TiB companion matrix, MemoryErrors, a LinAlgError, an
+        # IndexError, a ValueError and "math domain error" became these messages.
+        (
+            lambda: analysis.spectral_radius(1, analysis.gl_weights(-1.7, 10**6), c1=15, dt=T),
+            "weights has 1000001 values; at most 2048 (MAX_COMPANION_ORDER",
+        ),
+        (lambda: analysis.simulate_linear(1e-3, W10, H10, 10**12, c1=10, dt=T), "steps must be <="),
+        (lambda: analysis.simulate_linear(1e-3, W10, H10, -1, c1=10, dt=T), "steps must be >= 0"),
+        (
+            lambda: analysis.simulate_linear(1e-3, W10, H10[:3], 5, c1=10, dt=T),
+            "history must hold one value per weight",
+        ),
+        (lambda: analysis.critical_gain(W10, c1=15, dt=T, grid=10**12), "grid must be <= 2097152"),
+        (lambda: analysis.critical_gain(W10, c1=15, dt=T, grid=0), "grid must be >= 1, got 0"),
+        (
+            lambda: analysis.critical_gain(np.ones(200_000), c1=15, dt=T),
+            "weights has 200000 values; at most 131072",
+        ),
+        (lambda: analysis.spectral_radius(math.nan, W10, c1=15, dt=T), "gain must be finite"),
+        (lambda: analysis.critical_gain([], c1=15, dt=T), "weights must be a non-empty 1-D"),
+        (lambda: analysis.companion(0.1, [[1.0]], c1=15, dt=T), "weights must be a non-empty 1-D"),
+        (lambda: analysis.spectral_radius(0.1, W10, c1=math.nan, dt=T), "`c1` = NaN"),
+        (lambda: analysis.describing_gain(1, -5), "beta must be > 0, got -5.0"),
+        (lambda: analysis.describing_gain(0.0, 0.5), "amplitude must be finite and > 0"),
+        (
+            lambda: analysis.onset_memory(1e-3, **PAPER, max_memory=10**6),
+            "max_memory must be <= 131071",
+        ),
     ],
 )
 def test_parameters_are_the_cores_ranges(call: object, message: str) -> None:

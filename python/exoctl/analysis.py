@@ -43,6 +43,8 @@ from exoctl import _core
 from exoctl import _validate as v
 
 __all__ = [
+    "MAX_COMPANION_ORDER",
+    "MAX_GRID",
     "Critical",
     "companion",
     "critical_gain",
@@ -71,6 +73,51 @@ def _check(dt: float | None = None, **params: float) -> None:
     _core.check_controller("afoftsmc", params, 1e-3)
 
 
+#: Largest companion matrix (:func:`companion`, :func:`spectral_radius`): ``L + 1`` at most
+#: 2048, i.e. a 32 MiB matrix whose eigenvalues take seconds. The docs' radius table goes
+#: to L = 300; a memory of 10**6 asked for a 7.3 TiB matrix. Longer memories:
+#: :func:`critical_gain`, which needs no matrix.
+MAX_COMPANION_ORDER = 2048
+#: Most grid points of :func:`critical_gain` (its arrays are about 150 MB at the bound).
+#: The grid is raised to ``16 (L + 1)``, so its weights may hold at most
+#: ``MAX_GRID // 16`` = 131,072 values (L up to 131,071; the onset search stops at
+#: 100,000 by default).
+MAX_GRID = 1 << 21
+
+
+def _gain(gain: float) -> float:
+    """A loop gain: a finite real (a NaN made the eigenvalue solver raise LinAlgError)."""
+    return v.real("gain", gain)
+
+
+def _weights(weights: FloatArray, most: int, why: str, name: str = "weights") -> FloatArray:
+    """`weights` as a 1-D float array of 1 to `most` finite values (`why`: the bound's
+    reason, `name`: the argument, for the message), checked before anything is built
+    from its length."""
+    try:
+        w = np.asarray(weights)
+    except (TypeError, ValueError):
+        raise v.config_error(
+            f"{name} must be a 1-D array of numbers, got {v.shown(weights)}"
+        ) from None
+    if w.dtype.kind not in "iuf" or w.ndim != 1 or w.size == 0:
+        raise v.config_error(
+            f"{name} must be a non-empty 1-D array of real numbers (one per weight w_0..w_L, "
+            f"see gl_weights), got shape {w.shape} of {w.dtype}"
+        )
+    if w.size > most:
+        raise v.config_error(f"{name} has {w.size} values; at most {most} ({why})")
+    w = w.astype(np.float64)
+    if not np.isfinite(w).all():
+        raise v.config_error(f"{name} must be finite")
+    return w
+
+
+def _loop(c1: float, dt: float) -> None:
+    """`c1` in AFOFTSMC's range (the core's) and ``dt > 0``."""
+    _check(dt, c1=c1)
+
+
 def gl_weights(lam: float, memory: int) -> FloatArray:
     """Grünwald-Letnikov weights ``w_0..w_L`` of order ``lam``, as the core computes them.
 
@@ -87,7 +134,18 @@ def describing_gain(amplitude: float | FloatArray, beta: float) -> FloatArray:
 
     The fundamental of the output over ``A``: ``(2 / sqrt(pi)) Gamma(beta/2 + 1) /
     Gamma(beta/2 + 3/2) A^(beta - 1)`` (for ``beta = 1`` it is 1).
+
+    ``amplitude`` must be finite and > 0 (``A^(beta - 1)`` is infinite at 0 for
+    ``beta < 1``), ``beta`` finite and > 0 (the law is unbounded at 0 below that, and the
+    Gamma function has poles); ConfigError otherwise.
     """
+    beta = v.real("beta", beta, positive=True)
+    try:
+        a = np.asarray(amplitude)
+    except (TypeError, ValueError):
+        a = np.asarray(None)
+    if a.dtype.kind not in "iuf" or not (np.isfinite(a).all() and (a > 0).all()):
+        raise v.config_error(f"amplitude must be finite and > 0, got {v.shown(amplitude)}")
     n_beta = 2.0 / math.sqrt(math.pi) * math.gamma(beta / 2 + 1) / math.gamma(beta / 2 + 1.5)
     return np.asarray(n_beta * np.power(amplitude, beta - 1.0), dtype=np.float64)
 
@@ -101,8 +159,12 @@ def companion(gain: float, weights: FloatArray, *, c1: float, dt: float) -> Floa
     """Companion matrix of ``e(k+1) = (1 - c1 T) e(k) - K sum_j w_j e(k - j)``.
 
     The state is ``(e(k), e(k-1), ..., e(k-L))``; the first row holds the recursion,
-    the subdiagonal shifts the window by one sample.
+    the subdiagonal shifts the window by one sample. At most
+    :data:`MAX_COMPANION_ORDER` weights (ConfigError).
     """
+    gain = _gain(gain)
+    weights = _weights(weights, MAX_COMPANION_ORDER, "MAX_COMPANION_ORDER: an (L+1)^2 matrix")
+    _loop(c1, dt)
     n = len(weights)
     a = np.zeros((n, n))
     a[0] = -gain * np.asarray(weights)
@@ -121,10 +183,21 @@ def simulate_linear(
 ) -> FloatArray:
     """Runs the linear recursion for ``steps`` steps from ``history`` (newest first).
 
-    Returns ``e(1..steps)``; ``history`` is ``(e(0), e(-1), ..., e(-L))``.
+    Returns ``e(1..steps)``; ``history`` is ``(e(0), e(-1), ..., e(-L))``, one value per
+    weight. ``steps`` is 0 to the core's ``MAX_STEPS`` (a run's longest), the weights at
+    most ``MAX_MEMORY + 1`` (the core's longest memory); ConfigError otherwise.
     """
-    w = np.asarray(weights)
-    window = list(np.asarray(history, dtype=np.float64))
+    gain = _gain(gain)
+    steps = v.integer("steps", steps, minimum=0, maximum=_core.MAX_STEPS)
+    w = _weights(weights, _core.MAX_MEMORY + 1, "the core's MAX_MEMORY + 1")
+    _loop(c1, dt)
+    h = _weights(history, _core.MAX_MEMORY + 1, "the core's MAX_MEMORY + 1", "history")
+    if h.shape != w.shape:
+        raise v.config_error(
+            f"history must hold one value per weight, (e(0), ..., e(-L)): {w.size} values, "
+            f"got {h.size}"
+        )
+    window = list(h)
     out = np.empty(steps)
     for k in range(steps):
         nxt = (1.0 - c1 * dt) * window[0] - gain * float(np.dot(w, window))
@@ -184,10 +257,15 @@ def critical_gain(weights: FloatArray, *, c1: float, dt: float, grid: int = 1 <<
     exp(-i j w)``; this finds the angles where its imaginary part changes sign on a grid
     of ``grid`` points over ``[0, pi]`` (``W`` by FFT) and refines each by bisection on
     the exact sum. ``grid`` is raised to at least ``16 (L + 1)`` so that ``W`` is resolved.
+
+    ``grid`` is 1 to :data:`MAX_GRID`, the weights at most ``MAX_GRID // 16``
+    (ConfigError otherwise).
     """
     from scipy.optimize import brentq
 
-    w = np.asarray(weights, dtype=np.float64)
+    grid = v.integer("grid", grid, minimum=1, maximum=MAX_GRID)
+    w = _weights(weights, MAX_GRID // 16, "MAX_GRID // 16: the grid has 16 points per weight")
+    _loop(c1, dt)
     a = 1.0 - c1 * dt
     n = max(grid, 16 * len(w))
     n_fft = 2 * n
@@ -253,10 +331,13 @@ def onset_memory(
 
     Doubling then bisection over ``L`` in ``1..max_memory``, assuming the amplitude grows with ``L``
     (it does for ``lambda < -1``, where every added weight is positive and larger than
-    the last); ``None`` if even ``max_memory`` stays below ``amplitude``.
+    the last); ``None`` if even ``max_memory`` stays below ``amplitude``. ``max_memory``
+    is at most ``MAX_GRID // 16 - 1`` (:func:`critical_gain`'s bound).
     """
 
     _check(dt, c1=c1, c2=c2, beta=beta, **{"lambda": lam})
+    # Each memory tried gets a critical_gain, whose weights are bounded.
+    max_memory = v.integer("max_memory", max_memory, minimum=1, maximum=MAX_GRID // 16 - 1)
 
     def above(memory: int) -> bool:
         a, _ = limit_cycle_amplitude(memory, c1=c1, c2=c2, lam=lam, beta=beta, dt=dt)
