@@ -249,6 +249,7 @@ CASES: list[tuple[str, Callable[[], object]]] = [
         lambda: analysis.spectral_radius(1, analysis.gl_weights(-1.7, 10**6), c1=15, dt=1e-3),
     ),
     ("describing gain with beta = -5", lambda: analysis.describing_gain(1, -5)),
+    ("bench with 10**14 rounds", lambda: __import__("exoctl.bench").bench.measure(rounds=10**14)),
     # -- end of the hostile-input block --
     ("TOML syntax error", lambda: Scenario.from_toml("dt = = 1", source="bad.toml")),
     ("TOML unknown key", lambda: Scenario.from_toml("speed = 3", source="bad.toml")),

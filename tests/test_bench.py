@@ -10,7 +10,8 @@ import json
 import numpy as np
 import pytest
 
-from exoctl import _core, cli
+import exoctl
+from exoctl import _core, bench, cli
 from exoctl.bench import Latency, measure
 from exoctl.scenario import Scenario
 from exoctl.simulation import job_for
@@ -66,3 +67,37 @@ def test_step_latencies_cover_every_step() -> None:
     assert np.all(laps >= 0) and np.all(np.isfinite(laps))
     lat = Latency.of(laps)
     assert lat.median <= lat.p99 <= lat.max and lat.count == 600
+
+
+@pytest.mark.parametrize(
+    ("argv", "message"),
+    [
+        # 10**14 rounds ran for ever, 10**14 calls or runs were a MemoryError traceback.
+        (["--rounds", "100000000000000"], "--rounds must be <= 100, got 100000000000000"),
+        (["--calls", "100000000000000"], "--calls must be <= 1000000, got 100000000000000"),
+        (["--runs", "100000000000000"], "--runs must be <= 33333, got 100000000000000"),
+        # 0 repeats (and 0 rounds) ran one silently.
+        (["--repeats", "0"], "--repeats must be >= 1, got 0"),
+        (["--rounds", "0"], "--rounds must be >= 1, got 0"),
+        (["--runs", "-1"], "--runs must be >= 0, got -1"),
+    ],
+)
+def test_bench_refuses_counts_out_of_range_before_running(
+    argv: list[str], message: str, capsys: pytest.CaptureFixture[str]
+) -> None:
+    import time
+
+    began = time.perf_counter()
+    assert cli.main(["bench", *argv]) == cli.EXIT_BAD_INPUT
+    out, err = capsys.readouterr()
+    assert message in err and out == ""
+    assert time.perf_counter() - began < 2.0
+
+
+def test_measure_checks_its_counts_and_the_run_bound_is_the_cores() -> None:
+    assert Scenario.paper().n_steps == bench.PAPER_STEPS
+    assert bench.SIZES["runs"][1] * bench.PAPER_STEPS <= _core.MAX_BATCH_STEPS
+    with pytest.raises(exoctl.ConfigError, match="runs must be <= 33333"):
+        measure(["csmc"], runs=10**14)
+    with pytest.raises(exoctl.ConfigError, match="repeats must be an integer"):
+        measure(["csmc"], repeats=1.5)  # type: ignore[arg-type]

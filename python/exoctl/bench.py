@@ -21,18 +21,29 @@ import argparse
 import json
 import os
 import platform
-import sys
 import time
 from collections.abc import Sequence
 from dataclasses import asdict, dataclass, field
+from typing import Any
 
 import numpy as np
 
 from exoctl import __version__, _core
+from exoctl import _validate as v
 from exoctl.scenario import CONTROLLERS, Scenario
 from exoctl.simulation import job_for, reference_trajectory, simulate_batch
 
-__all__ = ["Latency", "Report", "add_subparser", "command", "format_report", "measure"]
+__all__ = [
+    "PAPER_STEPS",
+    "SIZES",
+    "Latency",
+    "Report",
+    "add_subparser",
+    "check_sizes",
+    "command",
+    "format_report",
+    "measure",
+]
 
 
 @dataclass(frozen=True)
@@ -114,6 +125,49 @@ def _python_step_laps(scenario: Scenario, calls: int) -> np.ndarray:
     return np.maximum(laps - overhead, 0.0)
 
 
+#: Bounds of :func:`measure`'s counts, ``name: (smallest, largest)``, checked before
+#: anything runs (10**14 rounds ran for ever, 10**14 calls or runs were a MemoryError):
+#: ``repeats`` runs of 3000 steps keep one lap per step (1000: 3 million laps, 24 MB);
+#: ``calls`` laps of a Python call (10**6: 8 MB, a few seconds per controller); ``runs``
+#: results of a round held at once, at most the core's ``MAX_BATCH_STEPS`` steps of the
+#: 3000-step scenario (33,333 runs); ``rounds`` of those (100). ``repeats`` and ``rounds``
+#: start at 1 (0 ran one anyway); ``calls = 0`` and ``runs = 0`` skip their parts.
+#: Steps of the measured scenario, :meth:`exoctl.Scenario.paper` (3 s at 1 ms).
+PAPER_STEPS = 3000
+SIZES: dict[str, tuple[int, int]] = {
+    "repeats": (1, 1000),
+    "calls": (0, 1_000_000),
+    "runs": (0, _core.MAX_BATCH_STEPS // PAPER_STEPS),
+    "rounds": (1, 100),
+}
+
+
+def check_sizes(flag: str = "{}", **counts: Any) -> dict[str, int]:
+    """Check :func:`measure`'s counts against :data:`SIZES`.
+
+    Parameters
+    ----------
+    flag : str
+        How a count is named in the message (``"--{}"`` for the command line).
+    **counts : int
+        ``repeats``, ``calls``, ``runs``, ``rounds``.
+
+    Returns
+    -------
+    dict of str to int
+
+    Raises
+    ------
+    ConfigError
+        For a count that is not an integer in its range.
+    """
+    checked = {}
+    for name, value in counts.items():
+        low, high = SIZES[name]
+        checked[name] = v.integer(flag.format(name), value, minimum=low, maximum=high)
+    return checked
+
+
 def measure(
     controllers: Sequence[str] = CONTROLLERS,
     *,
@@ -140,7 +194,14 @@ def measure(
     Returns
     -------
     Report
+
+    Raises
+    ------
+    ConfigError
+        For a count outside its range in :data:`SIZES`.
     """
+    sizes = check_sizes(repeats=repeats, calls=calls, runs=runs, rounds=rounds)
+    repeats, calls, runs, rounds = (sizes[k] for k in ("repeats", "calls", "runs", "rounds"))
     report = Report(
         machine=machine(),
         settings={"repeats": repeats, "calls": calls, "runs": runs, "rounds": rounds},
@@ -155,7 +216,7 @@ def measure(
             batch = [sc] * runs
             simulate_batch(batch[: min(runs, 8)])  # warm up: page faults, thread pool
             best = 0.0
-            for _ in range(max(rounds, 1)):
+            for _ in range(rounds):
                 t0 = time.perf_counter()
                 simulate_batch(batch)
                 best = max(best, runs / (time.perf_counter() - t0))
@@ -226,17 +287,11 @@ def add_subparser(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> N
 
 def command(args: argparse.Namespace) -> int:
     """Run ``exoctl bench`` with parsed `args`; returns the exit status."""
-    for name in ("repeats", "calls", "runs", "rounds"):
-        if getattr(args, name) < 0:
-            print(f"exoctl: error: --{name} must be >= 0", file=sys.stderr)
-            return 2
-    report = measure(
-        args.controller or CONTROLLERS,
-        repeats=max(args.repeats, 1),
-        calls=args.calls,
-        runs=args.runs,
-        rounds=args.rounds,
+    # Checked here too, to name the options; a ConfigError is the CLI's bad-input exit.
+    sizes = check_sizes(
+        "--{}", repeats=args.repeats, calls=args.calls, runs=args.runs, rounds=args.rounds
     )
+    report = measure(args.controller or CONTROLLERS, **sizes)
     if args.json:
         print(json.dumps(asdict(report), indent=2))
     else:
