@@ -250,6 +250,20 @@ CASES: list[tuple[str, Callable[[], object]]] = [
     ),
     ("describing gain with beta = -5", lambda: analysis.describing_gain(1, -5)),
     ("bench with 10**14 rounds", lambda: __import__("exoctl.bench").bench.measure(rounds=10**14)),
+    (
+        "CSV cell 1_0 (a Python digit separator)",
+        lambda: reference.load_csv(_file("u.csv", HEADER + "0,0,0\n0.1,1_0,0\n")),
+    ),
+    (
+        ".mot with two hip_flexion_r columns",
+        lambda: reference.load_mot(
+            _file(
+                "dup.mot",
+                "walk\ninDegrees=yes\nendheader\ntime\thip_flexion_r\tknee_angle_r\t"
+                "hip_flexion_r\n0\t1\t2\t3\n",
+            )
+        ),
+    ),
     # -- end of the hostile-input block --
     ("TOML syntax error", lambda: Scenario.from_toml("dt = = 1", source="bad.toml")),
     ("TOML unknown key", lambda: Scenario.from_toml("speed = 3", source="bad.toml")),

@@ -340,3 +340,36 @@ def test_harmonics_above_the_bound_are_refused_before_the_fit(tmp_path: Path) ->
     path.write_text('controller = "csmc"\n[reference]\nharmonics = 9999\n')
     with pytest.raises(exoctl.ConfigError, match=r"harmonics must be <= 100, got 9999"):
         exoctl.Scenario.load(path)
+
+
+def test_a_duplicate_column_is_refused_by_name(tmp_path: Path) -> None:
+    # The first of two hip_flexion_r columns was used silently.
+    path = tmp_path / "dup.mot"
+    path.write_text(
+        "walk\ninDegrees=yes\nendheader\ntime\thip_flexion_r\tknee_angle_r\thip_flexion_r\n"
+        "0.0\t1\t2\t3\n0.1\t1\t2\t3\n"
+    )
+    with pytest.raises(
+        ConfigError, match=r"dup.mot: line 4: column 'hip_flexion_r' appears 2 times"
+    ):
+        reference.load_mot(path)
+    csv_path = tmp_path / "dup.csv"
+    csv_path.write_text("t,hip,knee,hip\n0,0,0,1\n0.1,0,0,1\n")
+    with pytest.raises(ConfigError, match=r"dup.csv: line 1: column 'hip' appears 2 times"):
+        reference.load_csv(csv_path, columns=("t", "hip", "knee"))
+
+
+@pytest.mark.parametrize("cell", ["1_0", "1_000.5", "\u0661", "\uff11"])
+def test_underscores_and_non_ascii_digits_are_not_numbers(tmp_path: Path, cell: str) -> None:
+    # float("1_0") is 10 and float("\u0661") (an Arabic-Indic one) is 1: a typo in a file
+    # became a value.
+    path = tmp_path / "u.csv"
+    path.write_text(f"time_s,hip_flexion_rad,knee_flexion_rad\n0,0,0\n0.1,{cell},0\n")
+    with pytest.raises(
+        ConfigError, match=r"u.csv: line 3: hip_flexion_rad is not a plain number: "
+    ):
+        reference.load_csv(path)
+    table = tmp_path / "torque.csv"
+    table.write_text(f"hip,knee\n0,{cell}\n")
+    with pytest.raises(ConfigError, match=r"torque.csv: line 2: knee is not a plain number"):
+        reference.load_torque_table(table)

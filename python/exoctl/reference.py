@@ -282,17 +282,29 @@ def _find_columns(
     labels: Sequence[str], wanted: Sequence[str], source: str, line: int
 ) -> list[int]:
     found = []
+    labels = list(labels)
     for name in wanted:
         if name not in labels:
             raise config_error(
                 f"{source}: line {line}: missing column {shown(name)} (columns: "
                 f"{shown(' '.join(labels))})"
             )
-        found.append(list(labels).index(name))
+        # Two columns of the name: which one holds the angle is a guess (the first was
+        # used silently).
+        if labels.count(name) > 1:
+            raise config_error(
+                f"{source}: line {line}: column {shown(name)} appears {labels.count(name)} "
+                "times; which one to use is ambiguous"
+            )
+        found.append(labels.index(name))
     return found
 
 
 def _number(cell: str, label: str, where: str) -> float:
+    # float() also takes Python's digit separators ("1_0" is 10) and non-ASCII digits,
+    # which no data file means; a number in a file is plain ASCII without underscores.
+    if "_" in cell or not cell.isascii():
+        raise config_error(f"{where}: {label} is not a plain number: {shown(cell.strip())}")
     try:
         return float(cell)
     except ValueError:
