@@ -358,8 +358,21 @@ def test_core_runs_refuse_what_is_not_a_job_with_config_errors() -> None:
 
 
 def test_simulate_needs_a_scenario() -> None:
-    with pytest.raises(TypeError, match="needs a Scenario"):
-        exoctl.simulate({"controller": "csmc"})  # type: ignore[arg-type]
+    # Plain TypeError / ValueError before: a caller catching ConfigError missed them.
+    for call, name in ((exoctl.simulate, "simulate"), (exoctl.job_for, "job_for")):
+        with pytest.raises(
+            exoctl.ConfigError,
+            match=rf"^{name}\(\) needs an exoctl.Scenario, got {{'controller': 'csmc'}} "
+            r"\(dict\) \(build one with Scenario.from_dict\)$",
+        ):
+            call({"controller": "csmc"})  # type: ignore[arg-type]
+    with pytest.raises(exoctl.ConfigError, match=r"needs an exoctl.Scenario, got 3 \(int\)$"):
+        exoctl.job_for(3)  # type: ignore[arg-type]
+    with pytest.raises(
+        exoctl.ConfigError,
+        match=r"simulate_batch\(\) on_error must be one of 'raise', 'return', got 'ignore'",
+    ):
+        exoctl.simulate_batch([Scenario.paper()], on_error="ignore")  # type: ignore[call-overload]
 
 
 def test_result_validation() -> None:

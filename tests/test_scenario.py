@@ -313,3 +313,14 @@ def test_disturbance_table_longer_than_any_run_is_refused_on_its_shape() -> None
     finally:
         tracemalloc.stop()
     assert len(exoctl.DisturbanceSpec.from_array(np.zeros((3, 2))).values or ()) == 3
+
+
+def test_from_toml_of_bytes_says_it_needs_a_str() -> None:
+    # A TypeError about "'in <string>' requires string as left operand" before.
+    with pytest.raises(
+        exoctl.ConfigError,
+        match=r"^<toml>: Scenario.from_toml needs the document as a str, got bytes; decode",
+    ):
+        Scenario.from_toml(b'controller = "csmc"')  # type: ignore[arg-type]
+    with pytest.raises(exoctl.ConfigError, match=r"s.toml: .* as a str, got NoneType$"):
+        Scenario.from_toml(None, source="s.toml")  # type: ignore[arg-type]

@@ -1256,8 +1256,17 @@ class Scenario:
         ------
         ConfigError
             For malformed TOML (the message gives `source`, line and column), unknown
-            keys or invalid values.
+            keys or invalid values, or a `text` that is not a str.
         """
+        if not isinstance(text, str):
+            # bytes reached the parser's scan as a TypeError about `in <string>`.
+            hint = (
+                "; decode it (UTF-8) or use Scenario.load(path)" if isinstance(text, bytes) else ""
+            )
+            raise config_error(
+                f"{source}: Scenario.from_toml needs the document as a str, got "
+                f"{type(text).__name__}{hint}"
+            )
         check_toml_nesting(text, source)
         try:
             data = tomllib.loads(text)

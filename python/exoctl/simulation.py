@@ -122,6 +122,17 @@ def reference_trajectory(scenario: Scenario) -> tuple[Array, Array]:
     return ref.q, ref.qd
 
 
+def _needs_scenario(caller: str, value: object) -> None:
+    """Refuse anything but a Scenario with a ConfigError, as every other bad input (a
+    plain TypeError escaped the CLI's and the callers' ConfigError handling)."""
+    if not isinstance(value, Scenario):
+        hint = " (build one with Scenario.from_dict)" if isinstance(value, Mapping) else ""
+        raise _validate.config_error(
+            f"{caller} needs an exoctl.Scenario, got {_validate.shown(value)} "
+            f"({type(value).__name__}){hint}"
+        )
+
+
 def job_for(scenario: Scenario, *, start: float = 0.0) -> _core.Job:
     """The core's validated job for `scenario` (its plant: the built-in one, or none for
     a Python plant, which is given to each run).
@@ -142,8 +153,7 @@ def job_for(scenario: Scenario, *, start: float = 0.0) -> _core.Job:
         For anything the core refuses (the message names the field) or an invalid
         reference file.
     """
-    if not isinstance(scenario, Scenario):
-        raise TypeError(f"expected a Scenario, got {type(scenario).__name__}")
+    _needs_scenario("job_for()", scenario)
     entry = plants.get(scenario.plant)
     disturbance = scenario.disturbance
     samples = disturbance.samples()
@@ -229,8 +239,7 @@ def simulate(
     >>> res.q.shape
     (2, 10)
     """
-    if not isinstance(scenario, Scenario):
-        raise TypeError(f"simulate() needs a Scenario, got {type(scenario).__name__}")
+    _needs_scenario("simulate()", scenario)
     progress = _progress.checked(progress)
     job = job_for(scenario)
     if plant is None:
@@ -296,8 +305,7 @@ def simulate_batch(
     >>> [r.controller for r in runs], runs[0].q.shape
     (['csmc', 'ftsmc'], (2, 3000))
     """
-    if on_error not in ("raise", "return"):
-        raise ValueError(f'on_error must be "raise" or "return", got {on_error!r}')
+    _validate.choice("simulate_batch() on_error", on_error, ("raise", "return"))
     if isinstance(scenarios, (Scenario, str, bytes, Mapping)) or not isinstance(
         scenarios, Sequence
     ):
