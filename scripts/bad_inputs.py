@@ -264,6 +264,12 @@ CASES: list[tuple[str, Callable[[], object]]] = [
             )
         ),
     ),
+    ("job_for of a dict", lambda: exoctl.job_for({"controller": "csmc"})),
+    (
+        "simulate_batch with on_error='ignore'",
+        lambda: exoctl.simulate_batch([SHORT], on_error="ignore"),
+    ),
+    ("Scenario.from_toml of bytes", lambda: Scenario.from_toml(b'controller = "csmc"')),
     # -- end of the hostile-input block --
     ("TOML syntax error", lambda: Scenario.from_toml("dt = = 1", source="bad.toml")),
     ("TOML unknown key", lambda: Scenario.from_toml("speed = 3", source="bad.toml")),

@@ -191,3 +191,34 @@ def test_an_endless_state_from_the_plant_is_refused_not_drained() -> None:
     sc = Scenario.paper().replace(duration=0.01)
     with pytest.raises(exoctl.PlantError, match="sequence of 4 real numbers"):
         exoctl.simulate(sc, plant=Returns(itertools.count()))
+
+
+@pytest.mark.parametrize("error", [SystemExit(3), GeneratorExit(), KeyboardInterrupt()])
+def test_a_plant_asking_to_stop_the_program_is_not_a_plant_fault(error: BaseException) -> None:
+    # SystemExit and GeneratorExit were wrapped as a PlantError (a fault of this run, and
+    # a batch went on with the next scenario); they propagate unchanged, as Ctrl-C does.
+    sc = Scenario.paper().replace(duration=0.05)
+    with pytest.raises(type(error)) as info:
+        exoctl.simulate(sc, plant=Failing(10, error))
+    assert info.value is error and not isinstance(info.value, exoctl.ExoError)
+    # In a batch too, whose Python-plant runs go through simulate().
+    _EXITING[:] = [error]
+    plants.register(
+        plants.PlantEntry("test-exiting", "a test plant", factory=f"{__name__}:_exiting_plant")
+    )
+    try:
+        with pytest.raises(type(error)) as info:
+            exoctl.simulate_batch([sc.replace(plant="test-exiting"), sc], on_error="return")
+        assert info.value is error
+    finally:
+        plants._REGISTRY.pop("test-exiting")
+    # An Exception is still this run's PlantError.
+    with pytest.raises(exoctl.PlantError, match="RuntimeError: x"):
+        exoctl.simulate(sc, plant=Failing(10, RuntimeError("x")))
+
+
+_EXITING: list[BaseException] = []
+
+
+def _exiting_plant(scenario: Scenario) -> Failing:
+    return Failing(5, _EXITING[0])
