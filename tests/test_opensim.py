@@ -669,3 +669,22 @@ def test_accuracy_script_sections() -> None:
     out = _script("opensim_accuracy.py", "--skip-human")
     assert "accuracy 1e-10: |dq| vs built-in" in out
     assert out.count("ok = True") == 2
+
+
+def test_a_model_path_that_is_not_a_file_says_what_it_is(tmp_path: Path) -> None:
+    # All three were "no such file" (and a FIFO would have blocked OpenSim's reader).
+    import os
+
+    fifo = tmp_path / "model.osim"
+    os.mkfifo(fifo)
+    for path, kind in (
+        (fifo, "a FIFO"),
+        (tmp_path, "a directory"),
+        (Path("/dev/zero"), "a character device"),
+    ):
+        with pytest.raises(
+            exoctl.ConfigError, match=rf"OpenSim model '.*': {kind}, not a regular file"
+        ):
+            opensim_plant.extract_leg(path)
+    with pytest.raises(exoctl.ConfigError, match=r"absent\.osim': no such file$"):
+        opensim_plant.extract_leg(tmp_path / "absent.osim")

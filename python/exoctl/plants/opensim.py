@@ -46,6 +46,8 @@ from __future__ import annotations
 
 import functools
 import math
+import os
+import stat
 from collections.abc import Sequence
 from dataclasses import dataclass
 from importlib import resources
@@ -265,11 +267,32 @@ def build_human_model(
     return model
 
 
+def _model_file(path: Path) -> None:
+    """Refuse a model path that is not a regular file, saying what it is (a FIFO, a
+    directory and /dev/zero were all "no such file"; OpenSim would block on a FIFO or
+    read /dev/zero for ever)."""
+    from exoctl._io import _kind
+    from exoctl._validate import shown
+
+    try:
+        mode = os.stat(path).st_mode
+    except FileNotFoundError:
+        raise _core.ConfigError(f"OpenSim model {shown(str(path))}: no such file") from None
+    except OSError as exc:
+        raise _core.ConfigError(
+            f"OpenSim model {shown(str(path))}: cannot be read: {exc.strerror or exc}"
+        ) from None
+    if not stat.S_ISREG(mode):
+        raise _core.ConfigError(
+            f"OpenSim model {shown(str(path))}: {_kind(mode)}, not a regular file (name an "
+            ".osim file)"
+        )
+
+
 def _load_model(path: str | Path | None) -> Any:
-    osim = _opensim()
     path = human_model_path() if path is None else Path(path)
-    if not path.is_file():
-        raise _core.ConfigError(f"OpenSim model {str(path)!r}: no such file")
+    _model_file(path)
+    osim = _opensim()
     try:
         return osim.Model(str(path))
     except RuntimeError as exc:  # OpenSim's parse errors
@@ -508,7 +531,8 @@ def extract_leg(
     OpenSimNotInstalledError
         If ``opensim`` cannot be imported.
     ConfigError
-        If the file is missing, lacks a coordinate, or the coordinates are not a
+        If the file is missing or not a regular file, lacks a coordinate, or the
+        coordinates are not a
         thigh-shank chain with an ankle.
     """
     return _extract(_load_model(path), coordinates)
