@@ -280,3 +280,50 @@ def test_paper_presets_are_the_scenario_modules_list(capsys: pytest.CaptureFixtu
         cli._parser().parse_args(["paper", "--preset", "realstic"])
     assert info.value.code == 2
     assert "choose from " + ", ".join(repr(p) for p in PRESETS) in capsys.readouterr().err
+
+
+def test_a_long_output_name_is_quoted_cut_short(tmp_path: Path) -> None:
+    # A 300-character --out was quoted whole (twice as long with its lock file's name).
+    path = tmp_path / "s.toml"
+    Scenario.paper().replace(duration=0.01).save(path)
+    run = _main("run", str(path), "--out", str(tmp_path / ("a" * 300)), "--quiet")
+    assert run.status == cli.EXIT_WRITE_ERROR
+    assert "File name too long" in run.stderr and "characters)" in run.stderr
+    assert len(run.stderr) < 200
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["s.toml"]
+
+
+@pytest.mark.parametrize(
+    ("out", "message"),
+    [
+        ("r.pdf", "the plot is a PNG file: name it NAME.png, got 'r.pdf'"),
+        ("r.xyz", "the plot is a PNG file: name it NAME.png, got 'r.xyz'"),
+        ("", "the PNG file name must not be empty"),
+    ],
+)
+def test_ref_check_out_must_be_a_png_file(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch, out: str, message: str
+) -> None:
+    # r.pdf got PNG bytes under its name, and '' was called an "output directory".
+    monkeypatch.chdir(tmp_path)
+    csv_file = Path(exoctl.__file__).parent / "data" / "healthy_gait_hip_knee.csv"
+    err = io.StringIO()
+    with contextlib.redirect_stderr(err), pytest.raises(SystemExit) as info:
+        cli.main(["ref", "check", str(csv_file), "--out", out])
+    assert info.value.code == cli.EXIT_BAD_INPUT
+    assert message in err.getvalue() and "directory" not in err.getvalue()
+    assert list(tmp_path.iterdir()) == []
+    run = _main("ref", "check", str(csv_file), "--out", "R.PNG")
+    assert run.status == 0 and (tmp_path / "R.PNG").read_bytes()[:4] == b"\x89PNG"
+
+
+def test_writing_into_a_missing_folder_names_the_target(tmp_path: Path) -> None:
+    # The error named the hidden temporary file (.x.sto.orn00yin.tmp).
+    sc = Scenario.paper().replace(duration=0.01)
+    result = exoctl.simulate(sc)
+    missing = tmp_path / "nodir"
+    for save, name in ((lambda p: sc.save(p), "x.toml"), (lambda p: result.to_sto(p), "x.sto")):
+        with pytest.raises(FileNotFoundError, match=r"its folder '.*nodir' does not exist") as e:
+            save(missing / name)
+        assert e.value.filename == str(missing / name)
+    assert list(tmp_path.iterdir()) == []

@@ -271,8 +271,9 @@ def atomic_writer(path: Path, *, binary: bool = False) -> Iterator[IO[Any]]:
     Parameters
     ----------
     path : Path
-        Destination file. Its directory must exist; an existing `path` must be a regular
-        file (or a symlink, which is replaced), else ConfigError.
+        Destination file. Its directory must exist (else an OSError naming `path` and
+        saying so); an existing `path` must be a regular file (or a symlink, which is
+        replaced), else ConfigError.
     binary : bool
         Open in binary mode instead of UTF-8 text mode.
 
@@ -289,7 +290,17 @@ def atomic_writer(path: Path, *, binary: bool = False) -> Iterator[IO[Any]]:
         mode = os.lstat(path).st_mode
         if not (stat.S_ISREG(mode) or stat.S_ISLNK(mode)):
             raise config_error(f"{path}: {_kind(mode)}, not a regular file; name a file to write")
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    try:
+        # The prefix is cut so that a target name near the 255-byte limit still leaves
+        # room for the temporary file's (the target's own length is the rename's to judge).
+        fd, tmp = tempfile.mkstemp(prefix=f".{path.name[:100]}.", suffix=".tmp", dir=path.parent)
+    except OSError as exc:
+        # The error names the hidden temporary file (.x.sto.orn00yin.tmp); name the target.
+        if isinstance(exc, FileNotFoundError) or not path.parent.is_dir():
+            reason = f"its folder {str(path.parent)!r} does not exist"
+        else:
+            reason = exc.strerror or str(exc)
+        raise type(exc)(exc.errno, reason, str(path)) from None
     try:
         if binary:
             f: IO[Any] = os.fdopen(fd, "wb")

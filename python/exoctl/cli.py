@@ -68,7 +68,7 @@ from typing import Any, TypeVar
 
 import numpy as np
 
-from exoctl import __version__, _progress, metrics, paper
+from exoctl import __version__, _progress, _validate, metrics, paper
 from exoctl import bench as _bench
 from exoctl import parameters as _parameters
 from exoctl._core import ConfigError, DivergenceError, JointLimitError
@@ -129,6 +129,18 @@ def _out_dir(text: str) -> Path:
     if not text.strip():
         raise argparse.ArgumentTypeError("the output directory must not be empty")
     return Path(text)
+
+
+def _png_file(text: str) -> Path:
+    # `ref check` writes one PNG: another suffix (r.pdf) got PNG bytes under its name.
+    if not text.strip():
+        raise argparse.ArgumentTypeError("the PNG file name must not be empty")
+    path = Path(text)
+    if path.suffix.lower() != ".png" or not path.stem:
+        raise argparse.ArgumentTypeError(
+            f"the plot is a PNG file: name it NAME.png, got {_validate.shown(text)}"
+        )
+    return path
 
 
 def _columns(text: str) -> tuple[str, ...]:
@@ -201,7 +213,9 @@ def _parser() -> argparse.ArgumentParser:
         help="the last sample is not the next stride's first (closed = false)",
     )
     c.add_argument("--no-checks", action="store_true", help="accept a reference that looks wrong")
-    c.add_argument("--out", type=_out_dir, default=None, help="PNG (default out/ref_STEM.png)")
+    c.add_argument(
+        "--out", type=_png_file, default=None, help="PNG file (default out/ref_STEM.png)"
+    )
 
     _bench.add_subparser(sub)
     _parameters.add_subparser(sub)
@@ -429,10 +443,17 @@ def _write(write: Callable[[], _T]) -> _T:
     try:
         return write()
     except OSError as exc:
-        where = exc.filename or "the output directory"
+        where = _file_name(exc.filename) if exc.filename else "the output directory"
         raise _FailureError(
             f"cannot write {where}: {exc.strerror or exc}", EXIT_WRITE_ERROR
         ) from None
+
+
+def _file_name(name: object) -> str:
+    """A file name for a message, cut like any quoted value when it is long (a 300-character
+    --out was quoted whole, with its lock file's name)."""
+    text = os.fsdecode(name) if isinstance(name, (str, bytes, os.PathLike)) else str(name)
+    return text if len(text) <= _validate.QUOTE_LIMIT else _validate.shown(text)
 
 
 @contextlib.contextmanager
@@ -695,7 +716,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     except OSError as exc:
         # Reading an input file (the scenario, or the reference file it names); output
         # and stdout errors are _FailureError above.
-        what = exc.filename if exc.filename is not None else "input"
+        what = _file_name(exc.filename) if exc.filename is not None else "input"
         _error(f"cannot read {what}: {exc.strerror or exc}")
         return EXIT_BAD_INPUT
     except KeyboardInterrupt as exc:

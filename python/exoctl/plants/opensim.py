@@ -532,8 +532,7 @@ def extract_leg(
         If ``opensim`` cannot be imported.
     ConfigError
         If the file is missing or not a regular file, lacks a coordinate, or the
-        coordinates are not a
-        thigh-shank chain with an ankle.
+        coordinates are not a thigh-shank chain with an ankle.
     """
     return _extract(_load_model(path), coordinates)
 
