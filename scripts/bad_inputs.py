@@ -289,6 +289,55 @@ CASES: list[tuple[str, Callable[[], object]]] = [
             body_mass=70.0, height=1.7, params=exoctl.LegParams(7, 4, 0.4, 0.4, 0.2, 0.2, 0.1, 0.1)
         ),
     ),
+    # -- hostile-input pass: files, sizes and messages of the Python layer --
+    # (__import__: rows only, this block adds no import at the top of the script)
+    (
+        "TOML key of 50,000 dotted parts",
+        lambda: Scenario.from_toml(".".join(["a"] * 50_000) + " = 1", source="bad.toml"),
+    ),
+    ("duration = 10**400 (an int beyond float)", lambda: PAPER.replace(duration=10**400)),
+    ("9999 harmonics", lambda: ReferenceSpec(harmonics=9999)),
+    (
+        "disturbance table of 10,000,001 rows",
+        lambda: DisturbanceSpec.from_array(
+            __import__("numpy").broadcast_to(0.0, (exoctl._core.MAX_STEPS + 1, 2))
+        ),
+    ),
+    (
+        "environment of 100,001 start times",
+        lambda: __import__("exoctl.envs").envs.GaitTrackingEnv(SHORT, start_times=[0.0] * 100_001),
+    ),
+    (
+        "environment reset to episode 5 of 1",
+        lambda: __import__("exoctl.envs").envs.GaitTrackingEnv(SHORT).reset(options={"episode": 5}),
+    ),
+    (
+        "spectral radius of a memory of 10**6",
+        lambda: analysis.spectral_radius(1, analysis.gl_weights(-1.7, 10**6), c1=15, dt=1e-3),
+    ),
+    ("describing gain with beta = -5", lambda: analysis.describing_gain(1, -5)),
+    ("bench with 10**14 rounds", lambda: __import__("exoctl.bench").bench.measure(rounds=10**14)),
+    (
+        "CSV cell 1_0 (a Python digit separator)",
+        lambda: reference.load_csv(_file("u.csv", HEADER + "0,0,0\n0.1,1_0,0\n")),
+    ),
+    (
+        ".mot with two hip_flexion_r columns",
+        lambda: reference.load_mot(
+            _file(
+                "dup.mot",
+                "walk\ninDegrees=yes\nendheader\ntime\thip_flexion_r\tknee_angle_r\t"
+                "hip_flexion_r\n0\t1\t2\t3\n",
+            )
+        ),
+    ),
+    ("job_for of a dict", lambda: exoctl.job_for({"controller": "csmc"})),
+    (
+        "simulate_batch with on_error='ignore'",
+        lambda: exoctl.simulate_batch([SHORT], on_error="ignore"),
+    ),
+    ("Scenario.from_toml of bytes", lambda: Scenario.from_toml(b'controller = "csmc"')),
+    # -- end of the hostile-input block --
     ("TOML syntax error", lambda: Scenario.from_toml("dt = = 1", source="bad.toml")),
     ("TOML unknown key", lambda: Scenario.from_toml("speed = 3", source="bad.toml")),
     ("TOML wrong type", lambda: Scenario.from_toml('duration = "3"', source="bad.toml")),

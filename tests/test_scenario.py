@@ -292,3 +292,35 @@ def test_explicit_leg_params_in_toml() -> None:
     assert sc.leg.params is not None and sc.leg.params.g == 9.81
     with pytest.raises(ConfigError, match=r"\[leg\] LegSpec: give either body_mass/height"):
         Scenario.from_toml(f"[leg]\nbody_mass = 70.0\n[leg.params]\n{body}\n")
+
+
+def test_disturbance_table_longer_than_any_run_is_refused_on_its_shape() -> None:
+    import tracemalloc
+
+    import numpy as np
+
+    n = exoctl._core.MAX_STEPS + 1
+    # A broadcast view: 10 million rows that take no memory, so the test shows the
+    # check comes before the copy (the report's 2,000,000 rows took 634 MB).
+    huge = np.broadcast_to(np.zeros(2), (n, 2))
+    tracemalloc.start()
+    try:
+        with pytest.raises(exoctl.ConfigError, match=r"more than 10000000 rows.*MAX_STEPS"):
+            exoctl.DisturbanceSpec.from_array(huge)
+        with pytest.raises(exoctl.ConfigError, match=r"DisturbanceSpec.values has shape"):
+            exoctl.DisturbanceSpec(kind="table", amplitude=0.0, values=huge.T)
+        assert tracemalloc.get_traced_memory()[1] < 2**20
+    finally:
+        tracemalloc.stop()
+    assert len(exoctl.DisturbanceSpec.from_array(np.zeros((3, 2))).values or ()) == 3
+
+
+def test_from_toml_of_bytes_says_it_needs_a_str() -> None:
+    # A TypeError about "'in <string>' requires string as left operand" before.
+    with pytest.raises(
+        exoctl.ConfigError,
+        match=r"^<toml>: Scenario.from_toml needs the document as a str, got bytes; decode",
+    ):
+        Scenario.from_toml(b'controller = "csmc"')  # type: ignore[arg-type]
+    with pytest.raises(exoctl.ConfigError, match=r"s.toml: .* as a str, got NoneType$"):
+        Scenario.from_toml(None, source="s.toml")  # type: ignore[arg-type]

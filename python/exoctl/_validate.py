@@ -120,7 +120,12 @@ def real(
     if type(value) is not float and type(value) is not int:
         if isinstance(value, bool) or not isinstance(value, numbers.Real):
             raise config_error(f"{name} must be a number, got {_describe(value)}")
-    x = float(value)
+    try:
+        x = float(value)
+    except OverflowError:
+        # An int beyond the float range (10**400): float() raises instead of giving inf.
+        bound = "finite" if finite else "within the float range (about 1.8e308; inf is allowed)"
+        raise config_error(f"{name} must be {bound}, got {shown(value)}") from None
     if math.isnan(x) or (finite and not math.isfinite(x)):
         raise config_error(f"{name} must be {'finite' if finite else 'a number'}, got {x!r}")
     if positive and not x > 0.0:
@@ -130,7 +135,9 @@ def real(
     return x
 
 
-def integer(name: str, value: Any, *, minimum: int | None = None) -> int:
+def integer(
+    name: str, value: Any, *, minimum: int | None = None, maximum: int | None = None
+) -> int:
     """Check that `value` is an integer (not a bool, not a float) and return it.
 
     Parameters
@@ -139,8 +146,8 @@ def integer(name: str, value: Any, *, minimum: int | None = None) -> int:
         Field name used in the error message.
     value : Any
         The value to check.
-    minimum : int, optional
-        Smallest allowed value.
+    minimum, maximum : int, optional
+        Smallest and largest allowed value.
 
     Returns
     -------
@@ -149,13 +156,16 @@ def integer(name: str, value: Any, *, minimum: int | None = None) -> int:
     Raises
     ------
     ConfigError
-        If the value is not an integer or is below `minimum`.
+        If the value is not an integer or is outside ``[minimum, maximum]``.
     """
     if isinstance(value, bool) or not isinstance(value, numbers.Integral):
         raise config_error(f"{name} must be an integer, got {_describe(value)}")
     n = int(value)
+    # shown(): a 400-digit count must not become a 400-digit message.
     if minimum is not None and n < minimum:
-        raise config_error(f"{name} must be >= {minimum}, got {n}")
+        raise config_error(f"{name} must be >= {minimum}, got {shown(n)}")
+    if maximum is not None and n > maximum:
+        raise config_error(f"{name} must be <= {maximum}, got {shown(n)}")
     return n
 
 

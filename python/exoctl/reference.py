@@ -50,6 +50,7 @@ __all__ = [
     "ANGLE_LIMIT",
     "BUNDLED_CSV",
     "DEFAULT_HARMONICS",
+    "MAX_HARMONICS",
     "MIN_TIME_STEP",
     "PERIOD_RANGE",
     "SEAM_LIMIT_DEG",
@@ -77,6 +78,11 @@ __all__ = [
 #: RMS 0.09 / 0.08 deg. More harmonics lower the in-sample residual but not the
 #: leave-one-out error (< 3 % better, then worse), i.e. they fit noise.
 DEFAULT_HARMONICS = 12
+#: Most harmonics of a fit. Joint angles in walking carry their content below about 10 Hz,
+#: i.e. the first ~10-15 harmonics of a 1 s stride (the default fit uses 12, and more fit
+#: noise, see above); 100 is far above any gait use and keeps the least-squares design
+#: matrix at N x 201 (32 MB for a 20,000-sample file; 9,999 harmonics made it 1.5 GiB).
+MAX_HARMONICS = 100
 
 #: File name of the bundled stride inside the package's ``data`` directory.
 BUNDLED_CSV = "healthy_gait_hip_knee.csv"
@@ -276,17 +282,29 @@ def _find_columns(
     labels: Sequence[str], wanted: Sequence[str], source: str, line: int
 ) -> list[int]:
     found = []
+    labels = list(labels)
     for name in wanted:
         if name not in labels:
             raise config_error(
                 f"{source}: line {line}: missing column {shown(name)} (columns: "
                 f"{shown(' '.join(labels))})"
             )
-        found.append(list(labels).index(name))
+        # Two columns of the name: which one holds the angle is a guess (the first was
+        # used silently).
+        if labels.count(name) > 1:
+            raise config_error(
+                f"{source}: line {line}: column {shown(name)} appears {labels.count(name)} "
+                "times; which one to use is ambiguous"
+            )
+        found.append(labels.index(name))
     return found
 
 
 def _number(cell: str, label: str, where: str) -> float:
+    # float() also takes Python's digit separators ("1_0" is 10) and non-ASCII digits,
+    # which no data file means; a number in a file is plain ASCII without underscores.
+    if "_" in cell or not cell.isascii():
+        raise config_error(f"{where}: {label} is not a plain number: {shown(cell.strip())}")
     try:
         return float(cell)
     except ValueError:
@@ -718,7 +736,8 @@ def fit_fourier(
     q : array_like, shape (2, n)
         Joint angles at those times.
     harmonics : int
-        Number of harmonics ``H >= 0``; the fit has ``2H + 1`` coefficients per joint.
+        Number of harmonics, ``0 <= H <=`` :data:`MAX_HARMONICS`; the fit has ``2H + 1``
+        coefficients per joint.
     period : float
         Period ``P > 0`` in seconds.
 
@@ -733,7 +752,7 @@ def fit_fourier(
         samples do not determine the coefficients (e.g. repeated phases).
     """
     t_arr, q_arr = _check_samples(t, q, "reference samples")
-    harmonics = integer("harmonics", harmonics, minimum=0)
+    harmonics = integer("harmonics", harmonics, minimum=0, maximum=MAX_HARMONICS)
     if isinstance(period, bool) or not (math.isfinite(period) and period > 0.0):
         raise config_error(f"reference period must be finite and > 0, got {period!r}")
     n = t_arr.shape[0]
