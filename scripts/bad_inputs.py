@@ -24,6 +24,8 @@ from collections.abc import Callable
 from importlib import resources
 from pathlib import Path
 
+import numpy as np
+
 import exoctl
 from exoctl import (
     ActuationSpec,
@@ -35,7 +37,9 @@ from exoctl import (
     Scenario,
     SensingSpec,
     analysis,
+    bench,
     cli,
+    envs,
     reference,
 )
 from exoctl._io import OutputSet
@@ -199,6 +203,14 @@ CASES: list[tuple[str, Callable[[], object]]] = [
         ),
     ),
     (
+        "`Controller.step` with a finite sample of 1e300",
+        lambda: exoctl.Controller("afoftsmc").step([0, 0, 1e300, 0], [0] * 4, [0] * 4),
+    ),
+    (
+        "`Controller.step` with a complex array",
+        lambda: exoctl.Controller("csmc").step(np.ones(4, complex), [0] * 4, [0] * 4),
+    ),
+    (
         "environment starting at t = 1e300 s",
         lambda: exoctl.job_for(SHORT, start=1e300),
     ),
@@ -290,7 +302,6 @@ CASES: list[tuple[str, Callable[[], object]]] = [
         ),
     ),
     # -- hostile-input pass: files, sizes and messages of the Python layer --
-    # (__import__: rows only, this block adds no import at the top of the script)
     (
         "TOML key of 50,000 dotted parts",
         lambda: Scenario.from_toml(".".join(["a"] * 50_000) + " = 1", source="bad.toml"),
@@ -299,24 +310,22 @@ CASES: list[tuple[str, Callable[[], object]]] = [
     ("9999 harmonics", lambda: ReferenceSpec(harmonics=9999)),
     (
         "disturbance table of 10,000,001 rows",
-        lambda: DisturbanceSpec.from_array(
-            __import__("numpy").broadcast_to(0.0, (exoctl._core.MAX_STEPS + 1, 2))
-        ),
+        lambda: DisturbanceSpec.from_array(np.broadcast_to(0.0, (exoctl._core.MAX_STEPS + 1, 2))),
     ),
     (
         "environment of 100,001 start times",
-        lambda: __import__("exoctl.envs").envs.GaitTrackingEnv(SHORT, start_times=[0.0] * 100_001),
+        lambda: envs.GaitTrackingEnv(SHORT, start_times=[0.0] * 100_001),
     ),
     (
         "environment reset to episode 5 of 1",
-        lambda: __import__("exoctl.envs").envs.GaitTrackingEnv(SHORT).reset(options={"episode": 5}),
+        lambda: envs.GaitTrackingEnv(SHORT).reset(options={"episode": 5}),
     ),
     (
         "spectral radius of a memory of 10**6",
         lambda: analysis.spectral_radius(1, analysis.gl_weights(-1.7, 10**6), c1=15, dt=1e-3),
     ),
     ("describing gain with beta = -5", lambda: analysis.describing_gain(1, -5)),
-    ("bench with 10**14 rounds", lambda: __import__("exoctl.bench").bench.measure(rounds=10**14)),
+    ("bench with 10**14 rounds", lambda: bench.measure(rounds=10**14)),
     (
         "CSV cell 1_0 (a Python digit separator)",
         lambda: reference.load_csv(_file("u.csv", HEADER + "0,0,0\n0.1,1_0,0\n")),

@@ -212,6 +212,11 @@ def test_a_plant_asking_to_stop_the_program_is_not_a_plant_fault(error: BaseExce
         assert info.value is error
     finally:
         plants._REGISTRY.pop("test-exiting")
+    # And in the core's metrics mode, which studies use: the core lets it through.
+    with pytest.raises(type(error)) as info:
+        job = exoctl.job_for(sc.replace(plant="opensim-leg"))
+        exoctl._core.summarize(job, plant=Failing(10, error))
+    assert info.value is error
     # An Exception is still this run's PlantError.
     with pytest.raises(exoctl.PlantError, match="RuntimeError: x"):
         exoctl.simulate(sc, plant=Failing(10, RuntimeError("x")))

@@ -282,6 +282,10 @@ def test_too_large_a_study_is_refused_before_it_starts(tmp_path: Path) -> None:
         exoctl.ConfigError, match="20,000,000 runs, more than the bound of 10,000,000"
     ):
         exoctl.Study.load(write(tmp_path, text))
+    # A samples count with hundreds of digits is refused as such, quoted cut short.
+    huge = text.replace("samples = 10000000", f"samples = {10**400}")
+    with pytest.raises(exoctl.ConfigError, match=r"samples = 1000+\.\.\. \(401 characters\)"):
+        exoctl.Study.load(write(tmp_path, huge))
 
 
 def test_base_file_and_inline_base(tmp_path: Path) -> None:

@@ -475,6 +475,21 @@ class OutputSet:
             )
         return True
 
+    def hold_lock(self) -> None:
+        """Take the output's lock alone, without staging a new set: for a directory that
+        is filled in place and resumed (a study's); :meth:`release_lock` gives it back.
+
+        Raises
+        ------
+        OSError
+            EBUSY if another exoctl command holds it.
+        """
+        self._lock_fd = self._acquire()
+
+    def release_lock(self) -> None:
+        """Give back the lock of :meth:`hold_lock` (nothing if it is not held)."""
+        self._release()
+
     def _acquire(self) -> int:
         import fcntl  # POSIX only; imported here so that reading files needs no fcntl
 

@@ -244,26 +244,8 @@ def simulate(
     job = job_for(scenario)
     if plant is None:
         plant = plants.get(scenario.plant).build(scenario)
-    try:
-        out = _core.simulate(job, plant=plant, progress=progress)
-    except _core.PlantError as fault:
-        _reraise_exit(fault)
-        raise
+    out = _core.simulate(job, plant=plant, progress=progress)
     return Result.from_arrays(scenario, out)
-
-
-def _reraise_exit(fault: _core.PlantError) -> None:
-    """Raise the plant's own exception if it is not an :class:`Exception`.
-
-    ``SystemExit``, ``GeneratorExit`` (and ``KeyboardInterrupt``, which the core already
-    lets through) ask the program to stop; wrapped as a PlantError they would be
-    reported as a fault of this run (and a batch would go on with the next). The core
-    wraps every exception but KeyboardInterrupt (``crates/exo-py/src/sim.rs``,
-    ``run_on_python_plant``), so the cause is unwrapped here.
-    """
-    cause = fault.__cause__
-    if cause is not None and not isinstance(cause, Exception):
-        raise cause from None
 
 
 @overload

@@ -640,7 +640,7 @@ class _Claim:
         out = self.out
         out.parent.mkdir(parents=True, exist_ok=True)
         # OutputSet's lock alone: its staging and swap do not fit a resumable directory.
-        self.lock._lock_fd = self.lock._acquire()
+        self.lock.hold_lock()
         try:
             if out.exists() and not out.is_dir():
                 raise OSError(errno.ENOTDIR, "it exists and is not a directory", str(out))
@@ -651,11 +651,11 @@ class _Claim:
                 json.dumps({"study": self.name, "exoctl_version": __version__}) + "\n",
             )
         except BaseException:
-            self.lock._release()
+            self.lock.release_lock()
             raise
 
     def __exit__(self, *exc: object) -> None:
-        self.lock._release()
+        self.lock.release_lock()
 
 
 def _check_owner(out: Path, name: str) -> None:

@@ -772,6 +772,11 @@ class Study:
             if given is None:
                 raise ValueError(f"{drawn[0].label} is drawn: set [study] samples")
             self.samples: int | None = _int(given, "[study] samples", 1)
+            if self.samples > MAX_RUNS:  # before any product or message of its digits
+                raise ValueError(
+                    f"[study] samples = {shown(self.samples)} is more than the bound of"
+                    f" {MAX_RUNS:,} runs"
+                )
         else:
             # The override (--samples, samples=) is refused as the file's key is: there
             # is nothing to draw, and silently ignoring it would hide a mistake.
