@@ -81,6 +81,10 @@ def test_samples_that_are_not_four_reals_are_config_errors() -> None:
 
 
 def test_bad_construction_raises_config_error() -> None:
+    with pytest.raises(exoctl.ConfigError, match="name must be a str, got b'csmc'"):
+        exoctl.Controller(b"csmc")  # type: ignore[arg-type]
+    with pytest.raises(exoctl.ConfigError, match=r"params must be a dict .*got \[1, 2\]"):
+        exoctl.Controller("csmc", params=[1, 2])  # type: ignore[arg-type]
     with pytest.raises(exoctl.ConfigError, match="unknown controller `pid`"):
         exoctl.Controller("pid")
     with pytest.raises(exoctl.ConfigError, match="`memory`"):
@@ -226,6 +230,8 @@ def test_a_corrupt_state_raises_config_error(samples: list) -> None:
         target.step(*samples[0])
         with pytest.raises(exoctl.ConfigError, match=message):
             target.__setstate__(state)
+        # Malformed or mismatched alike: the controller is reset, not left as it was.
+        assert target.__getstate__() == exoctl.Controller("afoftsmc", params=params).__getstate__()
     # A state of another controller or kernel does not fit either.
     other = exoctl.Controller("afoftsmc", params={"memory": 300})
     with pytest.raises(exoctl.ConfigError, match="fractional kernel tag"):

@@ -466,7 +466,8 @@ impl EnvBatch {
     ///
     /// # Errors
     /// [`Error::InvalidLength`] for an index out of range; [`Error::NonFiniteInput`]
-    /// (input `"action"`) for a non-finite action; [`Error::EpisodeEnded`] when the
+    /// (input `"action"`) for an action that is not finite or beyond ±1e6 N·m
+    /// ([`MAX_SAMPLE`](crate::control::MAX_SAMPLE)); [`Error::EpisodeEnded`] when the
     /// episode has ended (reset it). The environment is then unchanged. A joint-limit
     /// stop or a divergence is not an error but the end of the episode
     /// ([`StepResult::stop`]).
@@ -480,7 +481,8 @@ impl EnvBatch {
         if slot.ended {
             return Err(Error::EpisodeEnded { step: slot.k });
         }
-        match action.iter().position(|a| !a.is_finite()) {
+        // Beyond ±1e6 N·m no actuator and no finite plant step: refused as a sample is.
+        match action.iter().position(|&a| !crate::control::plausible(a)) {
             None => Ok(()),
             Some(component) => Err(Error::NonFiniteInput {
                 input: "action",
@@ -808,6 +810,15 @@ mod tests {
             Err(Error::NonFiniteInput {
                 input: "action",
                 component: 0,
+                ..
+            })
+        ));
+        // An absurd finite torque too, as a controller's sample is.
+        assert!(matches!(
+            batch.step(0, [0.0, -1.0000001e6]),
+            Err(Error::NonFiniteInput {
+                input: "action",
+                component: 1,
                 ..
             })
         ));

@@ -150,7 +150,7 @@ impl fmt::Display for Error {
             ),
             Error::Diverged { step, t } => write!(
                 f,
-                "simulation diverged at step {step} (t = {t} s): state, torque or sliding variable not finite, or the state beyond ±1e6 (MAX_SAMPLE)"
+                "simulation diverged at step {step} (t = {t} s): state, torque or sliding variable not finite, or a controller input (measured state, reference) beyond ±1e6 (MAX_SAMPLE)"
             ),
             Error::UnknownName {
                 what,

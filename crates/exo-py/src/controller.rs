@@ -6,7 +6,7 @@ use exo_core::prelude::*;
 use pyo3::prelude::*;
 use pyo3::types::{PyBytes, PyDict, PyTuple, PyType};
 
-use crate::convert::{Real, reals};
+use crate::convert::{Real, describe, reals};
 use crate::errors::{PyExoError, config_error};
 use crate::leg::PyLeg;
 use crate::params::{config_from_dict, config_to_dict};
@@ -103,12 +103,35 @@ impl PyController {
     #[pyo3(signature = (name, params = None, leg = None, dt = Real(0.001)), text_signature = "(name, params=None, leg=None, dt=0.001)")]
     fn new(
         py: Python<'_>,
-        name: &str,
-        params: Option<Bound<'_, PyDict>>,
+        name: &Bound<'_, PyAny>,
+        params: Option<Bound<'_, PyAny>>,
         leg: Option<Bound<'_, PyAny>>,
         dt: Real,
     ) -> PyResult<Self> {
         let dt = dt.0;
+        // Wrong types are configuration mistakes too, not TypeErrors from the binding.
+        let name: String = name.extract().map_err(|_| {
+            config_error(
+                py,
+                format!(
+                    "a controller's name must be a str, got {}",
+                    describe(&name.as_borrowed())
+                ),
+            )
+        })?;
+        let params = match params {
+            Some(p) if !p.is_none() => Some(p.cast_into::<PyDict>().map_err(|e| {
+                config_error(
+                    py,
+                    format!(
+                        "params must be a dict of parameter values, got {}",
+                        describe(&e.into_inner().as_borrowed())
+                    ),
+                )
+            })?),
+            _ => None,
+        };
+        let name = name.as_str();
         let leg = match leg {
             None => PyLeg(LegParams::paper_subject()),
             Some(leg) => leg_of(py, &leg)?,
@@ -203,7 +226,9 @@ impl PyController {
     /// Restores a state from `__getstate__` of a controller with the same parameters.
     /// A state that does not fit raises `ConfigError` and resets the controller.
     fn __setstate__(&mut self, py: Python<'_>, state: &Bound<'_, PyAny>) -> PyResult<()> {
-        let state = state_from_py(py, state)?;
+        // One rule for every state that does not fit, malformed or mismatched: the
+        // controller is reset, never left holding what it had before the failed call.
+        let state = state_from_py(py, state).inspect_err(|_| self.inner.reset())?;
         Ok(self.inner.restore(&state).map_err(PyExoError)?)
     }
 

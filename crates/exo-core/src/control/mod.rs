@@ -93,9 +93,10 @@ pub trait Controller {
 /// their default gains.
 pub const MAX_SAMPLE: f64 = 1e6;
 
-/// `true` for a component a controller accepts: finite and within ±[`MAX_SAMPLE`].
+/// `true` for a component a controller accepts: finite and within ±[`MAX_SAMPLE`]
+/// (the environments hold their actions, N·m, to the same bound).
 #[inline]
-fn plausible(v: f64) -> bool {
+pub(crate) fn plausible(v: f64) -> bool {
     // False for NaN too.
     v.abs() <= MAX_SAMPLE
 }
