@@ -688,6 +688,32 @@ mod tests {
     use super::*;
     use crate::fractional::GlOperator;
 
+    /// The moments `Q_q = Σ_u u^q y_u` of the samples `y_u` that entered the tail `u`
+    /// steps ago (`u < E`), kept by the binomial shift, against the sums themselves
+    /// (integer samples: every value is exact, so the comparison is too).
+    #[test]
+    fn moments_follow_the_binomial_shift() {
+        const E: usize = 7;
+        let e_pow: [f64; DEGREE + 1] = core::array::from_fn(|q| powi(E as f64, q));
+        let mut window = [0.0f64; E]; // window[u]: the sample that entered u steps ago
+        let mut q = [0.0; DEGREE + 1];
+        for k in 0..40 {
+            let x_in = ((k * 37) % 11) as f64 - 5.0;
+            let x_out = window[E - 1];
+            window.rotate_right(1);
+            window[0] = x_in;
+            q = advance_moments(&q, x_in, x_out, &e_pow);
+            for (degree, &got) in q.iter().enumerate() {
+                let want: f64 = window
+                    .iter()
+                    .enumerate()
+                    .map(|(u, &y)| powi(u as f64, degree) * y)
+                    .sum();
+                assert_eq!(got, want, "step {k}, Q_{degree}");
+            }
+        }
+    }
+
     #[test]
     fn short_memory_is_exact() {
         let mut a = SoeOperator::<2>::new(-1.7, 20, 1e-3).unwrap();
