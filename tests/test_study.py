@@ -1058,3 +1058,44 @@ def _bytes(tmp_path: Path, data: bytes) -> Path:
     path = tmp_path / "bytes.toml"
     path.write_bytes(data)
     return path
+
+
+def test_traces_are_the_current_tables_set_and_written_before_study_json(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    def study(grid: str, keep: int) -> Path:
+        text = "[base]\ncontroller = 'csmc'\nduration = 0.05\n[study]\nname = 'kt'\n"
+        text += f"keep_traces = {keep}\n[[factors]]\nfield = 'params.c'\ngrid = {grid}\n"
+        return write(tmp_path, text)
+
+    out = tmp_path / "K"
+    exoctl.run_study(study("[1.0, 2.0, 3.0, 4.0]", 3), out)
+    assert sorted(p.name for p in (out / "traces").iterdir()) == [
+        f"run_{j:06d}.npz" for j in range(3)
+    ]
+    exoctl.run_study(study("[1.0, 2.0, 3.0, 4.0]", 0), out)
+    assert not (out / "traces").exists()  # none kept: the earlier three are gone
+    exoctl.run_study(study("[1.0, 2.0, 3.0, 4.0]", 3), out)
+    res = exoctl.run_study(study("[5.0, 6.0]", 1), out)
+    assert [p.name for p in (out / "traces").iterdir()] == ["run_000000.npz"]
+    with np.load(out / "traces" / "run_000000.npz") as z:
+        assert "c = 5.0" in str(z["scenario"])
+    assert res.table.column("params.c").to_pylist() == [5.0, 6.0]
+
+    # Killed during the trace phase: the table is new but the study is visibly unfinished,
+    # and the rerun (which accepts the half-written .traces.tmp) completes it.
+    def killed(*args: object, **kwargs: object) -> None:
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(np, "savez", killed)
+    with pytest.raises(KeyboardInterrupt):
+        exoctl.run_study(study("[7.0, 8.0]", 1), out)
+    assert (out / ".traces.tmp").is_dir() and not (out / "study.json").exists()
+    with pytest.raises(exoctl.ConfigError, match="has not finished"):
+        runner.StudyResult.load(out)
+    monkeypatch.undo()
+    exoctl.run_study(study("[7.0, 8.0]", 1), out)
+    assert not (out / ".traces.tmp").exists()
+    with np.load(out / "traces" / "run_000000.npz") as z:
+        assert "c = 7.0" in str(z["scenario"])
+    assert runner.StudyResult.load(out).table.column("params.c").to_pylist() == [7.0, 8.0]

@@ -9,6 +9,11 @@ Output directory layout::
     OUT/traces/run_NNNNNN.npz  traces of the runs chosen by keep_traces
     OUT/.exoctl-study.json     the study the directory belongs to (written first)
 
+``study.json`` is written last, after the table and the traces: while it is missing the
+study is visibly unfinished (:meth:`StudyResult.load` says so), so a kill during the table
+or the trace phase cannot leave a table beside traces of another table. ``traces/`` is
+built whole in ``.traces.tmp/`` and swapped in, so it holds exactly the current runs.
+
 Every run is keyed by :func:`~exoctl.study.spec.scenario_hash` of its scenario; a chunk
 file is named by the SHA-256 of its runs' keys (and the format, row schema and exoctl
 version) and lists them. A rerun reads the keys of every valid chunk file, so it computes
@@ -22,6 +27,7 @@ the directory is refused to any other study and to files a study does not write.
 
 from __future__ import annotations
 
+import contextlib
 import errno
 import fnmatch
 import hashlib
@@ -29,6 +35,7 @@ import json
 import math
 import os
 import re
+import shutil
 import stat
 import sys
 from collections.abc import Iterable, Iterator, Mapping, Sequence
@@ -97,7 +104,9 @@ OUTPUT_FILES = (
     _OWNER,
     ".*.tmp",
 )
-_DIRECTORIES = ("chunks", "traces")
+#: The traces being written (a set, swapped in as ``traces``; left by a kill, rebuilt).
+_TRACES_TMP = ".traces.tmp"
+_DIRECTORIES = ("chunks", "traces", _TRACES_TMP)
 #: Largest owner or study.json file read (either is a few hundred bytes).
 _MAX_INFO_BYTES = 2**20
 _HASH = re.compile(r"[0-9a-f]{64}")
@@ -582,10 +591,12 @@ def _run(
     table = _assemble(study, values, hashes, positions, chunks)
     table = table.replace_schema_metadata({"exoctl.study": json.dumps(info)})
     _drop_stale_report(out, info)
+    # Unfinished until study.json is back: the table and the traces below are one set.
+    with contextlib.suppress(FileNotFoundError):
+        (out / "study.json").unlink()
     _write_table(out, table)
+    _keep_traces(study, table, values, out)
     atomic_write(out / "study.json", json.dumps(info, indent=2) + "\n")
-    if study.keep_traces:
-        _keep_traces(study, table, values, out)
     return StudyResult(out, table, info, computed=n - reused, reused=reused, nodes=nodes)
 
 
@@ -831,7 +842,12 @@ def _write_table(out: Path, table: Any) -> None:
 
 
 def _keep_traces(study: Study, table: Any, values: Sequence[Mapping[str, Any]], out: Path) -> None:
-    """Rerun the chosen runs with traces (bit-identical to the study's runs) and save them."""
+    """Rerun the chosen runs with traces (bit-identical to the study's runs) and save them.
+
+    ``traces/`` becomes exactly these runs' traces: written into ``.traces.tmp/`` and
+    swapped in (an earlier table's traces are removed, and none are left for
+    ``keep_traces = 0``).
+    """
     from exoctl.scenario import Scenario
     from exoctl.simulation import SERIES, simulate
 
@@ -841,8 +857,9 @@ def _keep_traces(study: Study, table: Any, values: Sequence[Mapping[str, Any]], 
         order, metric = study.keep_traces_by.split(":", 1)
         x = np.asarray(table.column(metric).to_numpy(zero_copy_only=False))
         ok.sort(key=lambda j: (x[j] if order == "best" else -x[j], j))
-    traces = out / "traces"
-    traces.mkdir(exist_ok=True)
+    traces, tmp = out / "traces", out / _TRACES_TMP
+    shutil.rmtree(tmp, ignore_errors=True)  # a killed earlier attempt's
+    tmp.mkdir()
     for j in ok[: study.keep_traces]:
         sc = Scenario.from_dict(study.run_doc(values[j]), source="scenario")
         res = simulate(sc)
@@ -851,4 +868,10 @@ def _keep_traces(study: Study, table: Any, values: Sequence[Mapping[str, Any]], 
         def save(f: Any, arrays: dict[str, Any] = arrays, sc: Scenario = sc) -> None:
             np.savez(f, scenario=np.array(sc.to_toml()), **arrays)
 
-        atomic_save(traces / f"run_{j:06d}.npz", save)
+        atomic_save(tmp / f"run_{j:06d}.npz", save)
+    if traces.exists():
+        shutil.rmtree(traces)
+    if study.keep_traces:
+        os.rename(tmp, traces)
+    else:
+        tmp.rmdir()
