@@ -1099,3 +1099,29 @@ def test_traces_are_the_current_tables_set_and_written_before_study_json(
     with np.load(out / "traces" / "run_000000.npz") as z:
         assert "c = 7.0" in str(z["scenario"])
     assert runner.StudyResult.load(out).table.column("params.c").to_pylist() == [7.0, 8.0]
+
+
+@pytest.mark.parametrize(
+    ("field", "draw"),
+    [
+        ("sensing.noise[0]", "normal = [0.0, 0.01]"),
+        ("limits.max_torque[0]", "uniform = [10.0, 20.0]"),
+        ("sensing.noise[0]", "lognormal = [-3.0, 0.5]"),
+    ],
+)
+def test_drawn_factor_on_a_list_the_base_lacks_is_refused_when_read(
+    tmp_path: Path, field: str, draw: str
+) -> None:
+    text = "[base]\ncontroller = 'csmc'\nduration = 0.05\n[study]\nsamples = 4\n"
+    path = write(tmp_path, text + f"[[factors]]\nfield = '{field}'\n{draw}\n")
+    with pytest.raises(exoctl.ConfigError, match=r"factor 1 .*no list element 0") as err:
+        exoctl.Study.load(path)
+    assert str(err.value).startswith(str(path))
+    out = tmp_path / "o"
+    with pytest.raises(exoctl.ConfigError, match="no list element 0"):
+        exoctl.run_study(path, out)
+    assert not out.exists()  # refused before anything is written
+    # The same path into a base that has the list is accepted and runs.
+    tables = "[base.sensing]\nnoise = [0.001, 0.001]\n[base.limits]\nmax_torque = [30.0, 30.0]\n"
+    ok = text.replace("[study]", tables + "[study]")
+    assert exoctl.Study.load(write(tmp_path, ok + f"[[factors]]\nfield = '{field}'\n{draw}\n"))

@@ -851,7 +851,10 @@ class Study:
         chooser = next((f for f in factors if f.fields == ("controller",)), None)
         controllers = [lv[0] for lv in chooser.levels] if chooser else [self.base.controller]
         for f in factors:
-            if not f.structured or f.kind == "replicates":
+            if f.kind == "replicates":
+                continue
+            if not f.structured:
+                self._check_drawn_path(f, controllers)
                 continue
             for level in f.levels:
                 first: Exception | None = None
@@ -872,6 +875,24 @@ class Study:
                 else:
                     value = level[0] if len(level) == 1 else list(level)
                     raise ValueError(f"{f.label}: value {shown(value)}: {first}") from None
+
+    def _check_drawn_path(self, f: Factor, controllers: Sequence[Any]) -> None:
+        """Refuse a drawn factor's path that no run's document has (as a level's is).
+
+        Only the path is checked, with a placeholder value: a drawn value out of a
+        field's range is that run's ``config_error``, but a path into a list the base
+        lacks (``sensing.noise[0]`` without ``[sensing]``) fails every run alike.
+        """
+        first: ValueError | None = None
+        for controller in controllers:
+            doc = _copy(self._doc)
+            doc["controller"] = controller
+            try:
+                self._set(doc, f.fields, [0.0] * len(f.fields))
+                return
+            except ValueError as exc:
+                first = first or exc
+        raise ValueError(f"{f.label}: {first}")
 
     @staticmethod
     def _set(doc: dict[str, Any], fields: Sequence[str], values: Sequence[Any]) -> None:
