@@ -1125,3 +1125,48 @@ def test_drawn_factor_on_a_list_the_base_lacks_is_refused_when_read(
     tables = "[base.sensing]\nnoise = [0.001, 0.001]\n[base.limits]\nmax_torque = [30.0, 30.0]\n"
     ok = text.replace("[study]", tables + "[study]")
     assert exoctl.Study.load(write(tmp_path, ok + f"[[factors]]\nfield = '{field}'\n{draw}\n"))
+
+
+def test_report_with_no_finished_run_or_no_positive_value(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    import warnings
+
+    from exoctl.study import report as report_module
+
+    # Every run diverges (a huge sliding gain): no figure, a line saying why.
+    text = "[base]\ncontroller = 'csmc'\nduration = 0.05\n[study]\nname = 'mc'\nsamples = 3\n"
+    res = exoctl.run_study(
+        write(tmp_path, text + "[[factors]]\nfield = 'params.c'\nuniform = [1e8, 1e9]\n")
+    )
+    assert set(res.table.column("outcome").to_pylist()) == {"diverged"}
+    files = report_module.report(res.out, echo=False)
+    assert sorted(p.name for p in files) == ["report.txt", "summary.csv"]
+    assert (
+        "no finished runs (outcome ok; diverged: 3): no figures"
+        in (res.out / "report.txt").read_text()
+    )
+
+    # An all-zero metric (nothing saturates): linear scales, no log10 of zero.
+    grid = "[base]\ncontroller = 'csmc'\n[study]\nname = 'g'\n"
+    grid += "[[factors]]\nfield = 'params.q_c'\ngrid = [1.0, 5.0]\n"
+    grid += "[[factors]]\nfield = 'disturbance.amplitude'\ngrid = [0.0, 5.0]\n"
+    grid += "[[factors]]\nfield = 'duration'\ngrid = [0.1]\n"
+    res = exoctl.run_study(write(tmp_path, grid, "g.toml"))
+    assert set(res.table.column("saturated").to_pylist()) == {0.0}
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        files = report_module.report(res.out, ["saturated"], echo=False)
+    assert res.out / "heatmap_saturated.png" in files
+
+    # A failure while the report is made writes none of its files.
+    for p in files:
+        p.unlink()
+
+    def broken(fig: object) -> bytes:
+        raise RuntimeError("disk on fire")
+
+    monkeypatch.setattr(report_module, "_png", broken)
+    with pytest.raises(RuntimeError):
+        report_module.report(res.out, ["knee_rmse"], echo=False)
+    assert not (res.out / "summary.csv").exists() and not (res.out / "report.txt").exists()

@@ -18,13 +18,13 @@ factors) and prints it.
 from __future__ import annotations
 
 import io
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from pathlib import Path
-from typing import Any
+from typing import IO, Any
 
 import numpy as np
 
-from exoctl._io import atomic_save, atomic_write
+from exoctl._io import atomic_save
 from exoctl.study.runner import StudyResult
 
 __all__ = ["DEFAULT_METRICS", "report", "sobol_indices"]
@@ -40,12 +40,33 @@ def _swept(info: dict[str, Any]) -> list[str]:
     ]
 
 
-def _save(fig: Any, path: Path) -> Path:
+def _png(fig: Any) -> bytes:
     import matplotlib.pyplot as plt
 
-    atomic_save(path, lambda f: fig.savefig(f, format="png", dpi=120))
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png", dpi=120)
     plt.close(fig)
-    return path
+    return buf.getvalue()
+
+
+def _writer(data: bytes) -> Callable[[IO[bytes]], None]:
+    def write(f: IO[bytes]) -> None:
+        f.write(data)
+
+    return write
+
+
+def _positive(values: Any) -> bool:
+    """Whether a log scale shows `values`: some finite, and all of those above zero."""
+    x = np.asarray(values, dtype=float).ravel()
+    x = x[np.isfinite(x)]
+    return bool(x.size) and bool((x > 0).all())
+
+
+def _yscale(ax: Any, values: Any) -> None:
+    # Log for metrics spanning decades; linear when a value is 0 (e.g. saturated), as
+    # matplotlib refuses a log axis with nothing positive and hides the zeros otherwise.
+    ax.set_yscale("log" if _positive(values) else "linear")
 
 
 def _split(df: Any, swept: list[str]) -> tuple[list[str], list[str]]:
@@ -136,17 +157,22 @@ def report(
     swept = _swept(info)
     numeric, others = _split(df, swept)
     summary = result.summary(by=swept, metrics=metrics)
-    written = [out / "summary.csv"]
-    atomic_write(written[0], summary.to_csv(index=False))
+    # Everything is made before anything is written, and report.txt is written last: a
+    # failure leaves the earlier report (or none), never part of this one.
+    files: dict[Path, bytes] = {out / "summary.csv": summary.to_csv(index=False).encode()}
     text = io.StringIO()
     print(f"study {info['name']!r}: {len(df)} runs, kind {info['kind']}", file=text)
     print(summary.to_string(index=False), file=text)
     ok = df[df["outcome"] == "ok"]
+    if ok.empty:
+        outcomes = df["outcome"].value_counts().sort_index()
+        counts = ", ".join(f"{k}: {v}" for k, v in outcomes.items())
+        print(f"\nno finished runs (outcome ok; {counts}): no figures", file=text)
+        metrics = ()
     for m in metrics:
         if info["kind"] == "sobol":
             idx = sobol_indices(result, m)
-            written.append(out / f"sobol_{m}.csv")
-            atomic_write(written[-1], idx.to_csv(index=False))
+            files[out / f"sobol_{m}.csv"] = idx.to_csv(index=False).encode()
             print(f"\nSobol indices of {m} (95 % CI half-widths):", file=text)
             print(idx.to_string(index=False), file=text)
             labels = idx["factor"].unique().tolist()
@@ -165,15 +191,15 @@ def report(
             ax.set_xticks(x + 0.4 - width / 2, labels, rotation=15)
             ax.set_ylabel(f"Sobol index of {m}")
             ax.legend(fontsize=7)
-            written.append(_save(fig, out / f"sobol_{m}.png"))
+            files[out / f"sobol_{m}.png"] = _png(fig)
         elif info["kind"] == "monte-carlo" or not numeric:
             fig, ax = plt.subplots(figsize=(7, 4))
             groups = list(_groups(ok, swept))
             ax.boxplot([g[m].to_numpy(dtype=float) for _, g in groups])
             ax.set_xticks(range(1, len(groups) + 1), [_group_label(k, swept) for k, _ in groups])
             ax.set_ylabel(f"{m} ({_unit(result, m)})")
-            ax.set_yscale("log")
-            written.append(_save(fig, out / f"box_{m}.png"))
+            _yscale(ax, ok[m])
+            files[out / f"box_{m}.png"] = _png(fig)
         elif len(numeric) == 1:
             (xcol,) = numeric
             fig, ax = plt.subplots(figsize=(7, 4))
@@ -183,30 +209,36 @@ def report(
                 ax.fill_between(q.index, q[0.25], q[0.75], alpha=0.25, color=line[0].get_color())
             ax.set_xlabel(xcol)
             ax.set_ylabel(f"{m} ({_unit(result, m)}), median and IQR")
-            ax.set_yscale("log")
+            _yscale(ax, ok[m])
             if df[xcol].min() > 0 and df[xcol].max() / df[xcol].min() > 50:
                 ax.set_xscale("log")
             ax.legend()
-            written.append(_save(fig, out / f"sweep_{m}.png"))
+            files[out / f"sweep_{m}.png"] = _png(fig)
         else:
             xcol, ycol = numeric[:2]
             groups = list(_groups(ok, others))
             fig, axes = plt.subplots(1, len(groups), figsize=(5 * len(groups), 4), squeeze=False)
+            log = _positive(ok[m])  # one colour scale for every panel
             for ax, (key, g) in zip(axes[0], groups, strict=True):
                 grid = g.groupby([ycol, xcol])[m].median().unstack()
-                im = ax.imshow(np.log10(grid.to_numpy()), origin="lower", aspect="auto")
+                im = ax.imshow(
+                    np.log10(grid.to_numpy()) if log else grid.to_numpy(),
+                    origin="lower",
+                    aspect="auto",
+                )
                 ax.set_xticks(range(grid.shape[1]), [f"{v:g}" for v in grid.columns], rotation=45)
                 ax.set_yticks(range(grid.shape[0]), [f"{v:g}" for v in grid.index])
                 ax.set_xlabel(xcol)
                 ax.set_ylabel(ycol)
                 ax.set_title(_group_label(key, others))
-                fig.colorbar(im, ax=ax, label=f"log10 median {m}")
-            written.append(_save(fig, out / f"heatmap_{m}.png"))
-    atomic_write(out / "report.txt", text.getvalue())
-    written.append(out / "report.txt")
+                fig.colorbar(im, ax=ax, label=f"{'log10 ' if log else ''}median {m}")
+            files[out / f"heatmap_{m}.png"] = _png(fig)
+    files[out / "report.txt"] = text.getvalue().encode()
+    for path, data in files.items():
+        atomic_save(path, _writer(data))
     if echo:
         print(text.getvalue(), end="")
-    return written
+    return list(files)
 
 
 def _unit(result: StudyResult, metric: str) -> str:
