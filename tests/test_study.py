@@ -1170,3 +1170,33 @@ def test_report_with_no_finished_run_or_no_positive_value(
     with pytest.raises(RuntimeError):
         report_module.report(res.out, ["knee_rmse"], echo=False)
     assert not (res.out / "summary.csv").exists() and not (res.out / "report.txt").exists()
+
+
+def test_summary_takes_one_metric_or_group_as_a_str(tmp_path: Path) -> None:
+    res = exoctl.run_study(write(tmp_path, SMALL))
+    one = res.summary(by="controller", metrics="knee_rmse")
+    listed = res.summary(by=["controller"], metrics=["knee_rmse"])
+    assert one.equals(listed)
+    assert [c for c in one.columns if c.startswith("knee")] == [
+        "knee_rmse_median",
+        "knee_rmse_iqr",
+        "knee_rmse_worst",
+    ]
+    with pytest.raises(exoctl.ConfigError, match="unknown metric 'knee'"):
+        res.summary(metrics="knee")
+
+
+def test_report_given_the_study_file_names_its_output_directory(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    from exoctl.cli import main
+
+    path = write(tmp_path, SMALL)
+    assert main(["study", "report", str(path)]) == 2
+    err = capsys.readouterr().err
+    assert f"{path}: a study file, not its output directory" in err
+    assert f"writes {tmp_path / 'small'} (without --out)" in err and "--out " + str(path) not in err
+    other = tmp_path / "notes.txt"
+    other.write_text("x")
+    assert main(["study", "report", str(other)]) == 2
+    assert "a file, not a study's output directory" in capsys.readouterr().err

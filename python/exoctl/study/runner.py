@@ -347,6 +347,8 @@ class StudyResult:
         from exoctl._core import ConfigError
 
         out = Path(out)
+        if out.is_file():
+            raise config_error(_not_a_directory(out))
         rerun = f"rerun `exoctl study run STUDY.toml --out {out}` to write it again"
         info_path, table_path = out / "study.json", out / "results.parquet"
         for path in (info_path, table_path):
@@ -399,7 +401,9 @@ class StudyResult:
         return pl.from_arrow(self.table)
 
     def summary(
-        self, by: str | Sequence[str] | None = None, metrics: Sequence[str] = ("knee_rmse",)
+        self,
+        by: str | Sequence[str] | None = None,
+        metrics: str | Sequence[str] = ("knee_rmse",),
     ) -> Any:
         """Grouped summary: median, IQR and worst (largest) of each metric, failure rate.
 
@@ -410,8 +414,8 @@ class StudyResult:
         ----------
         by : str or sequence of str, optional
             Group columns; default ``controller`` if it is a factor, else no grouping.
-        metrics : sequence of str
-            Metric columns.
+        metrics : str or sequence of str
+            Metric columns (one name: that metric).
 
         Returns
         -------
@@ -422,9 +426,13 @@ class StudyResult:
         import pandas as pd
 
         df = self.to_pandas()
+        # One name is one metric, as for `by` (a str is a sequence of its characters).
+        metrics = [metrics] if isinstance(metrics, str) else list(metrics)
         unknown = [m for m in metrics if m not in METRICS]
         if unknown:
-            raise config_error(f"unknown metric {unknown[0]!r} (metrics: {', '.join(METRICS)})")
+            raise config_error(
+                f"unknown metric {shown(unknown[0])} (metrics: {', '.join(METRICS)})"
+            )
         if by is None:
             by = ["controller"] if "controller" in df.columns else []
         by = [by] if isinstance(by, str) else list(by)
@@ -447,6 +455,21 @@ class StudyResult:
                 row[f"{m}_worst"] = float(np.max(x)) if len(x) else math.nan
             out.append(row)
         return pd.DataFrame(out)
+
+
+def _not_a_directory(path: Path) -> str:
+    """Why `path`, a file, is not a study's output directory, and which one to give."""
+    from exoctl._core import ConfigError
+
+    try:
+        study = Study.load(path)
+    except (ConfigError, OSError, ValueError):
+        return f"{path}: a file, not a study's output directory (give that directory)"
+    out = study.default_out()
+    return (
+        f"{path}: a study file, not its output directory; `exoctl study run {path}` "
+        f"writes {out} (without --out): report on that, or on the --out you gave"
+    )
 
 
 # --------------------------------------------------------------------------- run
