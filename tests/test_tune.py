@@ -300,11 +300,14 @@ def test_cli_tunes_and_reports_and_refuses_bad_files(
     assert "held-out conditions (1)" in out and "CSMC" in out
     assert (tmp_path / "tiny" / "tuned_csmc.toml").is_file()
     assert (tmp_path / "tiny.store" / "csmc").is_dir()
-    # A second run into the same directory needs --force, and fails before running.
-    assert cli.main(["tune", str(path), "--trials", "2", "--quiet"]) == 1
-    assert "use --force" in capsys.readouterr().err
-    assert cli.main(["tune", str(path), "--trials", "2", "--quiet", "--force"]) == 0
+    # The same tune again replaces its own outputs (resumed: nothing computed) ...
+    assert cli.main(["tune", str(path), "--trials", "2", "--quiet"]) == 0
     assert "0 runs computed" in capsys.readouterr().out
+    # ... another budget is another tune: it needs --force, and fails before running.
+    assert cli.main(["tune", str(path), "--trials", "3", "--quiet"]) == 1
+    assert "use --force" in capsys.readouterr().err
+    assert cli.main(["tune", str(path), "--trials", "3", "--quiet", "--force"]) == 0
+    assert "runs computed, 5 from finished chunks" in capsys.readouterr().out
     bad = write(tmp_path, "[space.csmc]\nqc = {low = 1, high = 2}\n[train]\n[heldout]\n", "b.toml")
     assert cli.main(["tune", str(bad)]) == 2
     assert f"{bad}: [space.csmc] qc" in capsys.readouterr().err
@@ -495,3 +498,70 @@ def test_store_and_out_must_not_overlap_and_need_names(
     # Apart, they work.
     res = tune(path, "x", store="s", trials=1, quiet=True)
     assert res.out == Path("x") and (tmp_path / "s" / "csmc").is_dir()
+
+
+def test_no_candidate_better_than_the_start_keeps_the_starting_gains(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """Every candidate of eps over 600 decades diverges: the start is the result."""
+    text = TINY.replace(
+        "q_c = { low = 0.5, high = 50.0, log = true }",
+        "eps = { low = 1e-300, high = 1e300, log = true }",
+    ).replace("[tune]", "[tune]\ntrials = 2\nstartup = 1\nbatch = 2")
+    res = tune(write(tmp_path, text), tmp_path / "o", quiet=True)
+    candidate, start = res.candidate["csmc"], res.start["csmc"]
+    assert candidate.score.failed == 1 and start.score.failed == 0
+    assert candidate.score.objective > start.score.objective
+    assert res.improved == {"csmc": False} and res.best["csmc"] is start
+    assert res.heldout["csmc"]["tuned"] == res.heldout["csmc"]["start"]
+    err = capsys.readouterr().err
+    assert "warning: no candidate improved on the starting gains of csmc" in err
+    report = (tmp_path / "o" / "report.txt").read_text()
+    assert "warning: no candidate improved" in report
+    assert "the starting gains (kept: no candidate improved on them)" in report
+    written = (tmp_path / "o" / "tuned_csmc.toml").read_text()
+    assert written.startswith("# exoctl scenario: csmc with its STARTING gains, NOT tuned")
+    assert exoctl.Scenario.load(tmp_path / "o" / "tuned_csmc.toml") == res.spec.scenario("csmc", {})
+    doc = json.loads((tmp_path / "o" / "tune.json").read_text())["controllers"]["csmc"]
+    assert doc["improved"] is False and doc["best"] == {} and doc["best_trial"] == -1
+    assert doc["best_candidate"]["trial"] == candidate.number
+
+
+def test_store_inside_another_commands_output_is_refused_before_any_run(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    monkeypatch.chdir(tmp_path)
+    path = write(tmp_path, TINY)
+    tune(path, "o_t", trials=1, quiet=True)
+    before = sorted(p.name for p in (tmp_path / "o_t").iterdir())
+    run_out = tmp_path / "r"
+    run_out.mkdir()
+    (run_out / "manifest.json").write_text("{}")  # as `exoctl run --out r` leaves it
+    for store, marker in (("o_t", "tune.json"), ("o_t/deep", "tune.json"), ("r", "manifest")):
+        with pytest.raises(exoctl.ConfigError, match=f"another exoctl command's .*{marker}"):
+            tune(path, "o_x", store=store, trials=1, quiet=True)
+    study_dir = tmp_path / "o_t.store" / "csmc"
+    inner = next(study_dir.iterdir())  # a study directory of the tune's own store
+    with pytest.raises(exoctl.ConfigError, match=r"holds \.exoctl-study\.json"):
+        tune(path, "o_x", store=inner, trials=1, quiet=True)
+    assert not (tmp_path / "o_x").exists() and not (tmp_path / "o_t" / "csmc").exists()
+    assert sorted(p.name for p in (tmp_path / "o_t").iterdir()) == before
+    # The tune's own store is fine, whatever it was called.
+    assert tune(path, "o_x", store="o_t.store", trials=1, quiet=True).reused > 0
+
+
+def test_rerunning_the_same_tune_replaces_its_own_outputs(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    path = write(tmp_path, TINY.replace("[tune]", "[tune]\ntrials = 1"))
+    out = tmp_path / "o"
+    first = tune(path, out, quiet=True)
+    again = tune(path, out, quiet=True)  # no --force needed: the same tune, resumed
+    assert again.computed == 0 and again.best["csmc"].gains == first.best["csmc"].gains
+    assert json.loads((out / "tune.json").read_text())["digest"] == first.spec.digest
+    # Another seed is another tune: it needs --force, and the message says so.
+    with pytest.raises(OSError, match=r"outputs of another tune \('tiny' .* seed 0\).*--force"):
+        tune(path, out, seed=1, quiet=True)
+    assert cli.main(["tune", str(path), "--out", str(out), "--seed", "1", "--quiet"]) == 1
+    assert "use --force to replace them" in capsys.readouterr().err
+    assert tune(path, out, seed=1, force=True, quiet=True).spec.seed == 1

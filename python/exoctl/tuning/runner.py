@@ -32,7 +32,7 @@ from typing import Any
 import numpy as np
 
 from exoctl import __version__, _progress
-from exoctl._io import OutputSet, atomic_write
+from exoctl._io import OutputSet, atomic_write, read_text
 from exoctl._validate import config_error, shown
 from exoctl.study.runner import run_study
 from exoctl.tuning.spec import ConditionSet, Objective, TuneSpec
@@ -153,8 +153,15 @@ class TuneResult:
     trials : list of Trial
         Per controller: the starting gains (number -1), then every candidate in order.
     best : dict of str to Trial
-        Per controller: the candidate with the lowest training objective (the first of
-        equals).
+        Per controller: the tune's result, the candidate with the lowest training
+        objective (the first of equals) if it improved on the starting gains, else the
+        starting gains themselves (number -1; see `improved`).
+    candidate : dict of str to Trial
+        Per controller: the candidate with the lowest training objective, improved or not.
+    improved : dict of str to bool
+        Per controller: whether that candidate has a lower training objective than the
+        starting gains without failing more conditions. If not, the starting gains are
+        the result (``best``, ``tuned_<controller>.toml``), marked so in the outputs.
     start : dict of str to Trial
         Per controller: the starting gains on the training conditions.
     heldout : dict of str to dict of str to Score
@@ -168,6 +175,8 @@ class TuneResult:
     store: Path
     trials: list[Trial] = field(default_factory=list)
     best: dict[str, Trial] = field(default_factory=dict)
+    candidate: dict[str, Trial] = field(default_factory=dict)
+    improved: dict[str, bool] = field(default_factory=dict)
     start: dict[str, Trial] = field(default_factory=dict)
     heldout: dict[str, dict[str, Score]] = field(default_factory=dict)
     computed: int = 0
@@ -317,6 +326,7 @@ def tune(
     out = Path(out) if out is not None else spec.default_out()
     # Built first: it refuses an out without a name ("", "."), which has no OUT.store.
     outputs = OutputSet(out, force=force, ours=_is_output)
+    outputs.force = force or _rerun(spec, out)
     store = Path(store) if store is not None else out.with_name(out.name + ".store")
     _check_store(store, out)
     evaluate = _Evaluator(spec, store)
@@ -349,11 +359,56 @@ def tune(
     return result
 
 
+#: Files marking a directory as an exoctl command's output (a tune's, ``exoctl run``'s,
+#: a study's): a store is not planted in one, whose owner would then refuse its own files.
+_OUTPUT_MARKERS = ("tune.json", "manifest.json", ".exoctl-study.json", "study.json")
+#: Largest earlier tune.json read (one is a few KB).
+_MAX_SUMMARY_BYTES = 2**20
+
+
+def _earlier(out: Path) -> dict[str, Any] | None:
+    """The tune.json in `out`, if it holds a readable one."""
+    from exoctl._core import ConfigError
+
+    try:
+        doc = json.loads(read_text(out / "tune.json", _MAX_SUMMARY_BYTES))
+    except (ConfigError, OSError, ValueError):
+        return None
+    return doc if isinstance(doc, dict) else None
+
+
+def _rerun(spec: TuneSpec, out: Path) -> bool:
+    """Whether `out` holds this very tune's outputs, which its rerun replaces (no --force).
+
+    The rerun resumes from the store and writes the same set again. The outputs of any
+    other tune (or of this file with other content, trials or seed) need ``force``.
+
+    Raises
+    ------
+    OSError
+        EEXIST for another tune's outputs, naming that tune.
+    """
+    earlier = _earlier(out)
+    if earlier is None:
+        return False  # none, or not a tune's: OutputSet's checks say what it holds
+    if earlier.get("digest") == spec.digest:
+        return True
+    raise OSError(
+        errno.EEXIST,
+        f"it holds the outputs of another tune ({shown(earlier.get('name'))} from "
+        f"{shown(earlier.get('source'))}, {shown(earlier.get('trials'))} candidates, seed "
+        f"{shown(earlier.get('seed'))}) or of this file before a change; use --force to "
+        "replace them (finished runs stay in the store), or choose another --out",
+        str(out),
+    )
+
+
 def _check_store(store: Path, out: Path) -> None:
     """Refuse a store that is the output directory, in it or around it, before any run.
 
     The output set replaces `out` whole at the end, and refuses a directory holding
     files it does not write: a store there would be lost or would fail the whole tune.
+    A store inside any other exoctl output (a tune's, a run's, a study's) is refused too.
     """
     if not str(store).strip() or store.name in ("", ".", ".."):
         raise OSError(errno.EINVAL, "a chunk store needs a name of its own", repr(str(store)))
@@ -364,6 +419,14 @@ def _check_store(store: Path, out: Path) -> None:
             "overlap: the output directory is replaced whole at the end; give --store a "
             "directory outside --out (default OUT.store, beside it)"
         )
+    for d in (a, *a.parents):
+        marker = next((m for m in _OUTPUT_MARKERS if (d / m).is_file()), None)
+        if marker is not None:
+            raise config_error(
+                f"the chunk store {shown(str(store))} is in {shown(str(d))}, another exoctl "
+                f"command's output (it holds {marker}); give --store a directory of its own "
+                "(default OUT.store, beside --out)"
+            )
 
 
 def _optimise(
@@ -391,11 +454,36 @@ def _optimise(
             round_ += 1
         mine = [t for t in result.trials if t.controller == controller and t.number >= 0]
         best = min(mine, key=lambda t: (t.score.objective, t.number))
-        result.best[controller] = best
+        result.candidate[controller] = best
+        improved = _improves(best.score, start)
+        result.improved[controller] = improved
         (held_start,) = evaluate(controller, spec.heldout, None, "start")
-        (held_tuned,) = evaluate(controller, spec.heldout, [best.gains], "tuned")
+        if improved:
+            result.best[controller] = best
+            (held_tuned,) = evaluate(controller, spec.heldout, [best.gains], "tuned")
+        else:
+            # Never presented as tuned: a candidate worse than the start (every one
+            # diverging, say) is not a result. The start is kept and is what is held out.
+            result.best[controller] = result.start[controller]
+            held_tuned = held_start
+            print(f"exoctl: warning: {_no_improvement(controller)}", file=sys.stderr)
         result.heldout[controller] = {"start": held_start, "tuned": held_tuned}
         advance(2)
+
+
+def _improves(candidate: Score, start: Score) -> bool:
+    """Whether `candidate` beats `start` on training: a lower objective, no more failures.
+
+    NaN compares false: a candidate without an objective does not improve.
+    """
+    return candidate.objective < start.objective and candidate.failed <= start.failed
+
+
+def _no_improvement(controller: str) -> str:
+    return (
+        f"no candidate improved on the starting gains of {controller} (training objective "
+        "or failed conditions): the result keeps the starting gains"
+    )
 
 
 # --------------------------------------------------------------------------- outputs
@@ -431,11 +519,12 @@ def format_table(result: TuneResult) -> str:
         "training objective: starting gains -> best candidate",
     ]
     for c in spec.controllers:
-        s, b = result.start[c], result.best[c]
+        s, b = result.start[c], result.candidate[c]
         lines.append(
             f"  {c.upper():<9} {s.score.objective:.4g} -> {b.score.objective:.4g} "
             f"(candidate {b.number}; failed conditions {s.score.failed} -> {b.score.failed})"
         )
+    lines += [f"warning: {_no_improvement(c)}" for c in spec.controllers if not result.improved[c]]
     lines += [
         "",
         f"held-out conditions ({spec.heldout.count}): means over finished runs, "
@@ -468,6 +557,8 @@ def format_table(result: TuneResult) -> str:
     lines += ["", "tuned gains:"]
     for c in spec.controllers:
         gains = ", ".join(f"{k} = {v:.6g}" for k, v in result.best[c].gains.items())
+        if not result.improved[c]:
+            gains = "the starting gains (kept: no candidate improved on them)"
         lines.append(f"  {c.upper():<9} {gains}")
     return "\n".join(lines)
 
@@ -504,6 +595,7 @@ def _write(result: TuneResult, outputs: OutputSet) -> None:
         "sampler": spec.sampler,
         "trials": spec.trials,
         "batch": spec.batch,
+        "digest": spec.digest,
         "objective": {**asdict(spec.objective), "formula": spec.objective.describe()},
         "conditions": {"train": spec.train.count, "heldout": spec.heldout.count},
         "controllers": {
@@ -511,6 +603,13 @@ def _write(result: TuneResult, outputs: OutputSet) -> None:
                 "space": [asdict(g) for g in spec.spaces[c]],
                 "best": result.best[c].gains,
                 "best_trial": result.best[c].number,
+                # false: no candidate improved; best is {} (the starting gains, trial -1)
+                "improved": result.improved[c],
+                "best_candidate": {
+                    "trial": result.candidate[c].number,
+                    "gains": result.candidate[c].gains,
+                    "train": asdict(result.candidate[c].score),
+                },
                 "train": {
                     "start": asdict(result.start[c].score),
                     "tuned": asdict(result.best[c].score),
@@ -528,6 +627,12 @@ def _write(result: TuneResult, outputs: OutputSet) -> None:
             f"# exoctl scenario: {c} with the gains tuned by {spec.source} (tune "
             f"{spec.name!r}, seed {spec.seed}, {spec.trials} candidates)\n"
         )
+        if not result.improved[c]:
+            head = (
+                f"# exoctl scenario: {c} with its STARTING gains, NOT tuned: no candidate of "
+                f"{spec.source} (tune {spec.name!r}, seed {spec.seed}, {spec.trials} "
+                "candidates) improved on them\n"
+            )
         files[_TUNED.format(c)] = head + sc.to_toml()
     for name, text in files.items():
         atomic_write(outputs.path / name, text)

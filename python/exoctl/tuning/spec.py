@@ -16,6 +16,8 @@ chunks). Nothing here simulates.
 from __future__ import annotations
 
 import difflib
+import hashlib
+import json
 import math
 import re
 import tomllib
@@ -202,6 +204,9 @@ class TuneSpec:
     objective : Objective
     train, heldout : ConditionSet
     base : Scenario
+    digest : str
+        SHA-256 of the tune's content (the parsed file, trials and seed as used): equal
+        for a rerun of the same tune, which may then replace its own outputs.
     source : str
         The file's name, for messages.
     base_dir : Path or None
@@ -230,6 +235,10 @@ class TuneSpec:
             if isinstance(exc, ConfigError) and str(exc).startswith(source):
                 raise
             raise config_error(f"{source}: {exc}") from None
+        # The parsed document, not the text: comments and layout do not make another tune.
+        doc = {"data": data, "trials": self.trials, "seed": self.seed}
+        canonical = json.dumps(doc, sort_keys=True, default=repr, separators=(",", ":"))
+        self.digest = hashlib.sha256(canonical.encode()).hexdigest()
 
     # ----------------------------------------------------------------- parsing
 
