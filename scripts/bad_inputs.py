@@ -215,6 +215,35 @@ CASES: list[tuple[str, Callable[[], object]]] = [
         lambda: exoctl.job_for(SHORT, start=1e300),
     ),
     # -- studies and tuning against hostile input (fix-studies) ------------------------
+    # -- studies and tuning against hostile input, third pass (fix-studies2) ----------
+    (
+        "study drawing sensing.noise[0] from a base without [sensing]",
+        lambda: exoctl.Study.from_dict(
+            {
+                "base": {"controller": "csmc"},
+                "study": {"samples": 4},
+                "factors": [{"field": "sensing.noise[0]", "normal": [0.0, 0.01]}],
+            },
+            source="bad.toml",
+        ),
+    ),
+    (
+        "study report given the study file instead of its output directory",
+        lambda: exoctl.study.StudyResult.load(
+            _file(
+                "s1.toml", '[study]\nname = "s1"\n[[factors]]\nfield = "duration"\ngrid = [0.05]\n'
+            )
+        ),
+    ),
+    (
+        "tune with the store inside an earlier tune's output directory",
+        lambda: exoctl.tune(
+            "examples/tune/paper.toml",
+            WORK / "tuned-2",
+            store=_special("tuned-1", lambda p: (p.mkdir(), (p / "tune.json").write_text("{}"))),
+            trials=1,
+        ),
+    ),
     (
         "study grid of linspace count 1e11",
         lambda: exoctl.Study.from_dict(

@@ -423,7 +423,8 @@ def _check_store(store: Path, out: Path) -> None:
         marker = next((m for m in _OUTPUT_MARKERS if (d / m).is_file()), None)
         if marker is not None:
             raise config_error(
-                f"the chunk store {shown(str(store))} is in {shown(str(d))}, another exoctl "
+                f"the chunk store {shown(str(store))} is {'' if d == a else 'in '}"
+                f"{shown(str(d))}, another exoctl "
                 f"command's output (it holds {marker}); give --store a directory of its own "
                 "(default OUT.store, beside --out)"
             )
