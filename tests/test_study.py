@@ -1058,3 +1058,145 @@ def _bytes(tmp_path: Path, data: bytes) -> Path:
     path = tmp_path / "bytes.toml"
     path.write_bytes(data)
     return path
+
+
+def test_traces_are_the_current_tables_set_and_written_before_study_json(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    def study(grid: str, keep: int) -> Path:
+        text = "[base]\ncontroller = 'csmc'\nduration = 0.05\n[study]\nname = 'kt'\n"
+        text += f"keep_traces = {keep}\n[[factors]]\nfield = 'params.c'\ngrid = {grid}\n"
+        return write(tmp_path, text)
+
+    out = tmp_path / "K"
+    exoctl.run_study(study("[1.0, 2.0, 3.0, 4.0]", 3), out)
+    assert sorted(p.name for p in (out / "traces").iterdir()) == [
+        f"run_{j:06d}.npz" for j in range(3)
+    ]
+    exoctl.run_study(study("[1.0, 2.0, 3.0, 4.0]", 0), out)
+    assert not (out / "traces").exists()  # none kept: the earlier three are gone
+    exoctl.run_study(study("[1.0, 2.0, 3.0, 4.0]", 3), out)
+    res = exoctl.run_study(study("[5.0, 6.0]", 1), out)
+    assert [p.name for p in (out / "traces").iterdir()] == ["run_000000.npz"]
+    with np.load(out / "traces" / "run_000000.npz") as z:
+        assert "c = 5.0" in str(z["scenario"])
+    assert res.table.column("params.c").to_pylist() == [5.0, 6.0]
+
+    # Killed during the trace phase: the table is new but the study is visibly unfinished,
+    # and the rerun (which accepts the half-written .traces.tmp) completes it.
+    def killed(*args: object, **kwargs: object) -> None:
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(np, "savez", killed)
+    with pytest.raises(KeyboardInterrupt):
+        exoctl.run_study(study("[7.0, 8.0]", 1), out)
+    assert (out / ".traces.tmp").is_dir() and not (out / "study.json").exists()
+    with pytest.raises(exoctl.ConfigError, match="has not finished"):
+        runner.StudyResult.load(out)
+    monkeypatch.undo()
+    exoctl.run_study(study("[7.0, 8.0]", 1), out)
+    assert not (out / ".traces.tmp").exists()
+    with np.load(out / "traces" / "run_000000.npz") as z:
+        assert "c = 7.0" in str(z["scenario"])
+    assert runner.StudyResult.load(out).table.column("params.c").to_pylist() == [7.0, 8.0]
+
+
+@pytest.mark.parametrize(
+    ("field", "draw"),
+    [
+        ("sensing.noise[0]", "normal = [0.0, 0.01]"),
+        ("limits.max_torque[0]", "uniform = [10.0, 20.0]"),
+        ("sensing.noise[0]", "lognormal = [-3.0, 0.5]"),
+    ],
+)
+def test_drawn_factor_on_a_list_the_base_lacks_is_refused_when_read(
+    tmp_path: Path, field: str, draw: str
+) -> None:
+    text = "[base]\ncontroller = 'csmc'\nduration = 0.05\n[study]\nsamples = 4\n"
+    path = write(tmp_path, text + f"[[factors]]\nfield = '{field}'\n{draw}\n")
+    with pytest.raises(exoctl.ConfigError, match=r"factor 1 .*no list element 0") as err:
+        exoctl.Study.load(path)
+    assert str(err.value).startswith(str(path))
+    out = tmp_path / "o"
+    with pytest.raises(exoctl.ConfigError, match="no list element 0"):
+        exoctl.run_study(path, out)
+    assert not out.exists()  # refused before anything is written
+    # The same path into a base that has the list is accepted and runs.
+    tables = "[base.sensing]\nnoise = [0.001, 0.001]\n[base.limits]\nmax_torque = [30.0, 30.0]\n"
+    ok = text.replace("[study]", tables + "[study]")
+    assert exoctl.Study.load(write(tmp_path, ok + f"[[factors]]\nfield = '{field}'\n{draw}\n"))
+
+
+def test_report_with_no_finished_run_or_no_positive_value(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    import warnings
+
+    from exoctl.study import report as report_module
+
+    # Every run diverges (a huge sliding gain): no figure, a line saying why.
+    text = "[base]\ncontroller = 'csmc'\nduration = 0.05\n[study]\nname = 'mc'\nsamples = 3\n"
+    res = exoctl.run_study(
+        write(tmp_path, text + "[[factors]]\nfield = 'params.c'\nuniform = [1e8, 1e9]\n")
+    )
+    assert set(res.table.column("outcome").to_pylist()) == {"diverged"}
+    files = report_module.report(res.out, echo=False)
+    assert sorted(p.name for p in files) == ["report.txt", "summary.csv"]
+    assert (
+        "no finished runs (outcome ok; diverged: 3): no figures"
+        in (res.out / "report.txt").read_text()
+    )
+
+    # An all-zero metric (nothing saturates): linear scales, no log10 of zero.
+    grid = "[base]\ncontroller = 'csmc'\n[study]\nname = 'g'\n"
+    grid += "[[factors]]\nfield = 'params.q_c'\ngrid = [1.0, 5.0]\n"
+    grid += "[[factors]]\nfield = 'disturbance.amplitude'\ngrid = [0.0, 5.0]\n"
+    grid += "[[factors]]\nfield = 'duration'\ngrid = [0.1]\n"
+    res = exoctl.run_study(write(tmp_path, grid, "g.toml"))
+    assert set(res.table.column("saturated").to_pylist()) == {0.0}
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        files = report_module.report(res.out, ["saturated"], echo=False)
+    assert res.out / "heatmap_saturated.png" in files
+
+    # A failure while the report is made writes none of its files.
+    for p in files:
+        p.unlink()
+
+    def broken(fig: object) -> bytes:
+        raise RuntimeError("disk on fire")
+
+    monkeypatch.setattr(report_module, "_png", broken)
+    with pytest.raises(RuntimeError):
+        report_module.report(res.out, ["knee_rmse"], echo=False)
+    assert not (res.out / "summary.csv").exists() and not (res.out / "report.txt").exists()
+
+
+def test_summary_takes_one_metric_or_group_as_a_str(tmp_path: Path) -> None:
+    res = exoctl.run_study(write(tmp_path, SMALL))
+    one = res.summary(by="controller", metrics="knee_rmse")
+    listed = res.summary(by=["controller"], metrics=["knee_rmse"])
+    assert one.equals(listed)
+    assert [c for c in one.columns if c.startswith("knee")] == [
+        "knee_rmse_median",
+        "knee_rmse_iqr",
+        "knee_rmse_worst",
+    ]
+    with pytest.raises(exoctl.ConfigError, match="unknown metric 'knee'"):
+        res.summary(metrics="knee")
+
+
+def test_report_given_the_study_file_names_its_output_directory(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    from exoctl.cli import main
+
+    path = write(tmp_path, SMALL)
+    assert main(["study", "report", str(path)]) == 2
+    err = capsys.readouterr().err
+    assert f"{path}: a study file, not its output directory" in err
+    assert f"writes {tmp_path / 'small'} (without --out)" in err and "--out " + str(path) not in err
+    other = tmp_path / "notes.txt"
+    other.write_text("x")
+    assert main(["study", "report", str(other)]) == 2
+    assert "a file, not a study's output directory" in capsys.readouterr().err

@@ -9,6 +9,11 @@ Output directory layout::
     OUT/traces/run_NNNNNN.npz  traces of the runs chosen by keep_traces
     OUT/.exoctl-study.json     the study the directory belongs to (written first)
 
+``study.json`` is written last, after the table and the traces: while it is missing the
+study is visibly unfinished (:meth:`StudyResult.load` says so), so a kill during the table
+or the trace phase cannot leave a table beside traces of another table. ``traces/`` is
+built whole in ``.traces.tmp/`` and swapped in, so it holds exactly the current runs.
+
 Every run is keyed by :func:`~exoctl.study.spec.scenario_hash` of its scenario; a chunk
 file is named by the SHA-256 of its runs' keys (and the format, row schema and exoctl
 version) and lists them. A rerun reads the keys of every valid chunk file, so it computes
@@ -22,6 +27,7 @@ the directory is refused to any other study and to files a study does not write.
 
 from __future__ import annotations
 
+import contextlib
 import errno
 import fnmatch
 import hashlib
@@ -29,6 +35,7 @@ import json
 import math
 import os
 import re
+import shutil
 import stat
 import sys
 from collections.abc import Iterable, Iterator, Mapping, Sequence
@@ -97,7 +104,9 @@ OUTPUT_FILES = (
     _OWNER,
     ".*.tmp",
 )
-_DIRECTORIES = ("chunks", "traces")
+#: The traces being written (a set, swapped in as ``traces``; left by a kill, rebuilt).
+_TRACES_TMP = ".traces.tmp"
+_DIRECTORIES = ("chunks", "traces", _TRACES_TMP)
 #: Largest owner or study.json file read (either is a few hundred bytes).
 _MAX_INFO_BYTES = 2**20
 _HASH = re.compile(r"[0-9a-f]{64}")
@@ -338,6 +347,8 @@ class StudyResult:
         from exoctl._core import ConfigError
 
         out = Path(out)
+        if out.is_file():
+            raise config_error(_not_a_directory(out))
         rerun = f"rerun `exoctl study run STUDY.toml --out {out}` to write it again"
         info_path, table_path = out / "study.json", out / "results.parquet"
         for path in (info_path, table_path):
@@ -390,7 +401,9 @@ class StudyResult:
         return pl.from_arrow(self.table)
 
     def summary(
-        self, by: str | Sequence[str] | None = None, metrics: Sequence[str] = ("knee_rmse",)
+        self,
+        by: str | Sequence[str] | None = None,
+        metrics: str | Sequence[str] = ("knee_rmse",),
     ) -> Any:
         """Grouped summary: median, IQR and worst (largest) of each metric, failure rate.
 
@@ -401,8 +414,8 @@ class StudyResult:
         ----------
         by : str or sequence of str, optional
             Group columns; default ``controller`` if it is a factor, else no grouping.
-        metrics : sequence of str
-            Metric columns.
+        metrics : str or sequence of str
+            Metric columns (one name: that metric).
 
         Returns
         -------
@@ -413,9 +426,13 @@ class StudyResult:
         import pandas as pd
 
         df = self.to_pandas()
+        # One name is one metric, as for `by` (a str is a sequence of its characters).
+        metrics = [metrics] if isinstance(metrics, str) else list(metrics)
         unknown = [m for m in metrics if m not in METRICS]
         if unknown:
-            raise config_error(f"unknown metric {unknown[0]!r} (metrics: {', '.join(METRICS)})")
+            raise config_error(
+                f"unknown metric {shown(unknown[0])} (metrics: {', '.join(METRICS)})"
+            )
         if by is None:
             by = ["controller"] if "controller" in df.columns else []
         by = [by] if isinstance(by, str) else list(by)
@@ -438,6 +455,21 @@ class StudyResult:
                 row[f"{m}_worst"] = float(np.max(x)) if len(x) else math.nan
             out.append(row)
         return pd.DataFrame(out)
+
+
+def _not_a_directory(path: Path) -> str:
+    """Why `path`, a file, is not a study's output directory, and which one to give."""
+    from exoctl._core import ConfigError
+
+    try:
+        study = Study.load(path)
+    except (ConfigError, OSError, ValueError):
+        return f"{path}: a file, not a study's output directory (give that directory)"
+    out = study.default_out()
+    return (
+        f"{path}: a study file, not its output directory; `exoctl study run {path}` "
+        f"writes {out} (without --out): report on that, or on the --out you gave"
+    )
 
 
 # --------------------------------------------------------------------------- run
@@ -582,10 +614,12 @@ def _run(
     table = _assemble(study, values, hashes, positions, chunks)
     table = table.replace_schema_metadata({"exoctl.study": json.dumps(info)})
     _drop_stale_report(out, info)
+    # Unfinished until study.json is back: the table and the traces below are one set.
+    with contextlib.suppress(FileNotFoundError):
+        (out / "study.json").unlink()
     _write_table(out, table)
+    _keep_traces(study, table, values, out)
     atomic_write(out / "study.json", json.dumps(info, indent=2) + "\n")
-    if study.keep_traces:
-        _keep_traces(study, table, values, out)
     return StudyResult(out, table, info, computed=n - reused, reused=reused, nodes=nodes)
 
 
@@ -831,7 +865,12 @@ def _write_table(out: Path, table: Any) -> None:
 
 
 def _keep_traces(study: Study, table: Any, values: Sequence[Mapping[str, Any]], out: Path) -> None:
-    """Rerun the chosen runs with traces (bit-identical to the study's runs) and save them."""
+    """Rerun the chosen runs with traces (bit-identical to the study's runs) and save them.
+
+    ``traces/`` becomes exactly these runs' traces: written into ``.traces.tmp/`` and
+    swapped in (an earlier table's traces are removed, and none are left for
+    ``keep_traces = 0``).
+    """
     from exoctl.scenario import Scenario
     from exoctl.simulation import SERIES, simulate
 
@@ -841,8 +880,9 @@ def _keep_traces(study: Study, table: Any, values: Sequence[Mapping[str, Any]], 
         order, metric = study.keep_traces_by.split(":", 1)
         x = np.asarray(table.column(metric).to_numpy(zero_copy_only=False))
         ok.sort(key=lambda j: (x[j] if order == "best" else -x[j], j))
-    traces = out / "traces"
-    traces.mkdir(exist_ok=True)
+    traces, tmp = out / "traces", out / _TRACES_TMP
+    shutil.rmtree(tmp, ignore_errors=True)  # a killed earlier attempt's
+    tmp.mkdir()
     for j in ok[: study.keep_traces]:
         sc = Scenario.from_dict(study.run_doc(values[j]), source="scenario")
         res = simulate(sc)
@@ -851,4 +891,10 @@ def _keep_traces(study: Study, table: Any, values: Sequence[Mapping[str, Any]], 
         def save(f: Any, arrays: dict[str, Any] = arrays, sc: Scenario = sc) -> None:
             np.savez(f, scenario=np.array(sc.to_toml()), **arrays)
 
-        atomic_save(traces / f"run_{j:06d}.npz", save)
+        atomic_save(tmp / f"run_{j:06d}.npz", save)
+    if traces.exists():
+        shutil.rmtree(traces)
+    if study.keep_traces:
+        os.rename(tmp, traces)
+    else:
+        tmp.rmdir()
