@@ -373,3 +373,79 @@ def test_underscores_and_non_ascii_digits_are_not_numbers(tmp_path: Path, cell: 
     table.write_text(f"hip,knee\n0,{cell}\n")
     with pytest.raises(ConfigError, match=r"torque.csv: line 2: knee is not a plain number"):
         reference.load_torque_table(table)
+
+
+def _dense_fit(t: np.ndarray, q: np.ndarray, harmonics: int, period: float) -> np.ndarray:
+    # The fit as it was: one lstsq of the whole n x (2H + 1) design matrix.
+    phase = np.outer(t, np.arange(1, harmonics + 1) * (2.0 * math.pi / period))
+    design = np.hstack([np.ones((t.size, 1)), np.cos(phase), np.sin(phase)])
+    return np.linalg.lstsq(design, q.T, rcond=None)[0]
+
+
+def _dense_derivative(series: FourierSeries, t: np.ndarray, order: int) -> np.ndarray:
+    w = np.arange(1, series.harmonics + 1) * series.omega
+    d = np.zeros((2, t.size))
+    for h in range(series.harmonics):
+        # d^r/dt^r cos(wt) = w^r cos(wt + r pi/2); sin likewise.
+        shift = w[h] * t + order * math.pi / 2
+        d += w[h] ** order * (
+            np.outer(series.cos[:, h], np.cos(shift)) + np.outer(series.sin[:, h], np.sin(shift))
+        )
+    return d + (series.mean[:, None] if order == 0 else 0.0)
+
+
+@pytest.mark.parametrize("harmonics", [0, 1, 12, 30])
+def test_blockwise_fit_and_evaluation_equal_the_dense_ones(harmonics: int) -> None:
+    # More samples than one block (_chunk), so the block boundaries are crossed.
+    t = np.linspace(0.0, 1.2, 3000, endpoint=False)
+    q = np.vstack([np.sin(2 * np.pi * t / 1.2) + 0.1 * np.cos(6 * np.pi * t / 1.2), 0.3 * t])
+    series = fit_fourier(t, q, harmonics=harmonics, period=1.2)
+    coef = _dense_fit(t, q, harmonics, 1.2)
+    np.testing.assert_allclose(series.mean, coef[0], rtol=0, atol=1e-12)
+    np.testing.assert_allclose(series.cos, coef[1 : harmonics + 1].T, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(series.sin, coef[harmonics + 1 :].T, rtol=0, atol=1e-12)
+    times = np.linspace(-3.0, 7.0, 70_001)  # several blocks of times
+    for order in range(4):
+        dense = _dense_derivative(series, times, order)
+        scale = max(1.0, float(np.abs(dense).max()))
+        got = series.derivative(times, order)
+        np.testing.assert_allclose(got, dense, rtol=0, atol=1e-12 * scale)
+
+
+def test_a_max_steps_evaluation_stays_within_its_output_memory() -> None:
+    import tracemalloc
+
+    series = fit_cycle(reference.load_bundled(), reference.DEFAULT_HARMONICS)
+    t = np.arange(exoctl._core.MAX_STEPS + 1) * 1e-3  # duration 10,000 s at 1 ms
+    tracemalloc.start()
+    try:
+        out = series.velocity(t)
+        peak = tracemalloc.get_traced_memory()[1]
+    finally:
+        tracemalloc.stop()
+    assert out.shape == (2, t.size)
+    # The result (160 MB) and a few blocks; the dense phases were 12 x 10^7 x 8 B = 0.9 GB.
+    assert peak < out.nbytes + 64 * 2**20
+
+
+def test_a_large_fit_needs_no_design_matrix() -> None:
+    import tracemalloc
+
+    n, harmonics = 200_000, reference.MAX_HARMONICS
+    t = np.arange(n) * 1e-5
+    q = np.vstack([np.sin(2 * np.pi * t / 2.0), np.cos(2 * np.pi * t / 2.0)])
+    tracemalloc.start()
+    try:
+        series = fit_fourier(t, q, harmonics=harmonics, period=2.0)
+        peak = tracemalloc.get_traced_memory()[1]
+    finally:
+        tracemalloc.stop()
+    assert series.cos[0, 0] == pytest.approx(0.0, abs=1e-9)
+    assert series.sin[0, 0] == pytest.approx(1.0, abs=1e-9)
+    # The whole design matrix alone would be n x 201 x 8 B = 322 MB.
+    assert peak < 32 * 2**20
+
+
+def test_a_directory_as_reference_path_says_so(tmp_path: Path) -> None:
+    with pytest.raises(ConfigError, match="a directory, not a reference file"):
+        reference.load(tmp_path)

@@ -110,6 +110,15 @@ _UNIFORM_RTOL = 1e-3
 
 Array = NDArray[np.float64]
 
+# Elements of one block of trigonometric values (phases x times) in the Fourier series'
+# evaluation and fit: 2^19 doubles are 4 MiB, so memory stays O(samples) (or O(H^2)).
+_BLOCK_ELEMENTS = 2**19
+
+
+def _chunk(width: int) -> int:
+    """Rows of a block of `width` columns that fits :data:`_BLOCK_ELEMENTS`."""
+    return max(_BLOCK_ELEMENTS // max(width, 1), 256)
+
 
 @dataclass(frozen=True, eq=False)
 class GaitSamples:
@@ -614,6 +623,9 @@ def load(
         samples = load_csv(path, units=units, columns=columns)
     elif suffix in (".mot", ".sto"):
         samples = load_mot(path, units=units, columns=columns, side=side)
+    elif Path(path).is_dir():
+        # "." or "data/" has no suffix: say what it is, not "unknown file type ''".
+        raise config_error(f"{path}: a directory, not a reference file (.csv, .mot or .sto)")
     else:
         raise config_error(
             f"{path}: unknown reference file type {shown(suffix)}; expected .csv, .mot or .sto"
@@ -696,16 +708,21 @@ class FourierSeries:
         if tt.ndim != 1 or not np.all(np.isfinite(tt)):
             raise config_error("evaluation times must be a finite scalar or 1-D array")
         w = np.arange(1, self.harmonics + 1, dtype=np.float64) * self.omega  # (H,)
-        phase = np.outer(w, tt)  # (H, n)
-        cos_p, sin_p = np.cos(phase), np.sin(phase)
         # d^r/dt^r [a cos(wt) + b sin(wt)] = w^r [a c_r(wt) + b s_r(wt)], where (c_r, s_r)
         # cycles through (cos, sin), (-sin, cos), (-cos, -sin), (sin, -cos) with period 4.
-        c_r, s_r = (cos_p, sin_p) if order % 2 == 0 else (-sin_p, cos_p)
         scale = (1.0 if order % 4 < 2 else -1.0) * w**order  # (H,)
-        out = (self.cos * scale) @ c_r + (self.sin * scale) @ s_r
-        if order == 0:
-            out += self.mean[:, None]
-        return np.ascontiguousarray(out)
+        a, b = self.cos * scale, self.sin * scale
+        if order % 2 == 1:
+            a, b = b, -a  # a (-sin) + b cos = b cos + (-a) sin
+        out = np.empty((2, tt.shape[0]), dtype=np.float64)
+        out[:] = self.mean[:, None] if order == 0 else 0.0
+        # The phases are (H, chunk) per block of times, not (H, n) at once: a run of
+        # MAX_STEPS steps with 100 harmonics would need 7.5 GiB for them.
+        for start in range(0, tt.shape[0], _chunk(self.harmonics)):
+            part = tt[start : start + _chunk(self.harmonics)]
+            phase = np.outer(w, part)  # (H, chunk)
+            out[:, start : start + part.shape[0]] += a @ np.cos(phase) + b @ np.sin(phase)
+        return out
 
     def position(self, t: ArrayLike) -> Array:
         """Joint angles ``q(t)``, shape (2, n), rad. See :meth:`derivative`."""
@@ -759,10 +776,24 @@ def fit_fourier(
     unknowns = 2 * harmonics + 1
     if n < unknowns:
         raise config_error(f"{harmonics} harmonics need at least {unknowns} samples, got {n}")
-    phase = np.outer(t_arr, np.arange(1, harmonics + 1) * (2.0 * math.pi / period))
-    design = np.hstack([np.ones((n, 1)), np.cos(phase), np.sin(phase)])
+    w = np.arange(1, harmonics + 1) * (2.0 * math.pi / period)
+    # The normal equations A^T A c = A^T q, summed block by block: O(H^2 + block) memory
+    # where the n x (2H + 1) design matrix A took 3 GiB (2M samples, 100 harmonics), and
+    # one matrix product per block (a blockwise QR was 30x slower). On a stride's uniform
+    # samples A's columns are orthogonal, so squaring its condition number costs nothing.
+    gram = np.zeros((unknowns, unknowns))
+    rhs = np.zeros((unknowns, 2))
+    step = _chunk(unknowns)
+    for start in range(0, n, step):
+        phase = np.outer(t_arr[start : start + step], w)
+        block = np.hstack([np.ones((phase.shape[0], 1)), np.cos(phase), np.sin(phase)])
+        gram += block.T @ block
+        rhs += block.T @ q_arr[:, start : start + step].T
     try:
-        coef, _, rank, _ = np.linalg.lstsq(design, q_arr.T, rcond=None)
+        # gram's eigenvalues are A's singular values squared, known to about eps x the
+        # largest: a direction below max(n, 2H + 1) eps of it is not determined.
+        rcond = np.finfo(np.float64).eps * max(n, unknowns)
+        coef, _, rank, _ = np.linalg.lstsq(gram, rhs, rcond=rcond)
     except np.linalg.LinAlgError as exc:
         raise config_error(
             f"the samples cannot be fitted with {harmonics} harmonics and period {period!r} s "
@@ -773,11 +804,12 @@ def fit_fourier(
             f"the samples do not determine {harmonics} harmonics with period {period!r} s "
             f"(rank {rank} < {unknowns}): too few distinct phases"
         )
+    c: Array = np.asarray(coef, dtype=np.float64)
     return FourierSeries(
         period=float(period),
-        mean=coef[0],
-        cos=coef[1 : harmonics + 1].T,
-        sin=coef[harmonics + 1 :].T,
+        mean=c[0],
+        cos=c[1 : harmonics + 1].T,
+        sin=c[harmonics + 1 :].T,
     )
 
 
