@@ -327,3 +327,65 @@ def test_writing_into_a_missing_folder_names_the_target(tmp_path: Path) -> None:
             save(missing / name)
         assert e.value.filename == str(missing / name)
     assert list(tmp_path.iterdir()) == []
+
+
+_FULL = Path("/dev/full")
+
+
+def _to_full(argv: list[str], cwd: Path) -> subprocess.CompletedProcess[str]:
+    with _FULL.open("w") as full:
+        return subprocess.run(
+            [sys.executable, "-m", "exoctl.cli", *argv],
+            cwd=cwd,
+            stdout=full,
+            stderr=subprocess.PIPE,
+            text=True,
+            check=False,
+        )
+
+
+@pytest.mark.skipif(not _FULL.exists(), reason="needs /dev/full")
+def test_a_full_stdout_is_a_write_error_for_a_command_that_prints(tmp_path: Path) -> None:
+    # params prints with print(), not through cli._Stdout.say: the same rule applies.
+    proc = _to_full(["params"], tmp_path)
+    assert proc.returncode == cli.EXIT_WRITE_ERROR, proc.stderr
+    assert proc.stderr == "exoctl: error: cannot write to stdout: No space left on device\n"
+
+
+@pytest.mark.skipif(not _FULL.exists(), reason="needs /dev/full")
+def test_a_full_stdout_keeps_the_joint_limit_status(tmp_path: Path) -> None:
+    (tmp_path / "jl.toml").write_text(
+        'controller = "ftsmc"\nduration = 0.5\n[params]\nlaw = "literal"\n[limits]\n'
+        "joint_min = [-0.6981317007977318, -2.0943951023931953]\n"
+        "joint_max = [2.0943951023931953, 0.17453292519943295]\n"
+    )
+    proc = _to_full(["run", "jl.toml", "--out", "J", "--quiet"], tmp_path)
+    assert proc.returncode == cli.EXIT_JOINT_LIMIT, proc.stderr
+    assert "safe stop at step" in proc.stderr
+    assert proc.stderr.rstrip().endswith("cannot write to stdout: No space left on device")
+    manifest = json.loads((tmp_path / "J" / "manifest.json").read_text())
+    assert manifest["status"] == "partial"
+
+
+def test_a_reader_that_went_away_is_no_error(tmp_path: Path) -> None:
+    proc = subprocess.run(
+        f"{sys.executable} -m exoctl.cli params | head -c 1",
+        shell=True,
+        cwd=tmp_path,
+        capture_output=True,
+        text=True,
+        check=False,
+    )
+    assert proc.stdout and proc.stderr == ""
+
+
+def test_a_symlink_loop_as_reference_is_bad_input(tmp_path: Path) -> None:
+    (tmp_path / "a.csv").symlink_to("b.csv")
+    (tmp_path / "b.csv").symlink_to("a.csv")
+    (tmp_path / "s.toml").write_text('[reference]\npath = "a.csv"\n')
+    run = _main("run", str(tmp_path / "s.toml"), "--out", str(tmp_path / "o"))
+    assert run.status == cli.EXIT_BAD_INPUT
+    assert "symlink loop" in run.stderr.lower() and "Traceback" not in run.stderr
+    check = _main("ref", "check", str(tmp_path / "a.csv"), "--out", str(tmp_path / "r.png"))
+    assert check.status == cli.EXIT_BAD_INPUT
+    assert "a symlink loop, not a file" in check.stderr

@@ -64,7 +64,7 @@ from dataclasses import dataclass
 from functools import partial
 from pathlib import Path
 from types import FrameType
-from typing import Any, TypeVar
+from typing import Any, TextIO, TypeVar
 
 import numpy as np
 
@@ -536,28 +536,56 @@ def _error(message: str) -> None:
 
 
 class _Stdout:
-    """Print to stdout; a reader that went away (``| head``) ends printing, not the command."""
+    """Every subcommand's stdout: a stand-in for ``sys.stdout`` while :func:`main` runs.
 
-    gone = False
+    It is the one place that decides what a failed stdout write means, whether the
+    command prints with :meth:`say` or with ``print()`` (``params``, ``study``,
+    ``tune``, ``bench``): a reader that went away (EPIPE, ``| head``) or a closed stdout
+    (EBADF, a closed file object) wants no output; any other error (a full disk, ENOSPC)
+    is a failure to write output, recorded in :attr:`failure` and reported by
+    :func:`main` after the command finished. Either way printing stops and the command
+    goes on: its files are written and its own exit status is kept.
+    """
 
-    @classmethod
-    def say(cls, text: str = "") -> None:
-        if cls.gone or sys.stdout is None:
-            return
-        try:
+    def __init__(self, stream: TextIO) -> None:
+        self.stream = stream
+        self.gone = False
+        #: "cannot write to stdout: ..." once a write failed other than EPIPE/EBADF.
+        self.failure: str | None = None
+
+    @staticmethod
+    def say(text: str = "") -> None:
+        """Print a line to stdout (through the current :class:`_Stdout`)."""
+        if sys.stdout is not None:
             print(text, flush=True)
-        except (OSError, ValueError) as exc:
-            cls.gone = True
-            # Point stdout at devnull so the interpreter's final flush does not fail again.
-            with contextlib.suppress(OSError, ValueError):
-                os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
-            # A reader that went away (EPIPE) or a closed stdout (EBADF, or a closed
-            # file object: ValueError) wants no output; the files are written. Any other
-            # error (a full disk) is a failure to write output.
-            if isinstance(exc, OSError) and exc.errno not in (errno.EPIPE, errno.EBADF):
-                raise _FailureError(
-                    f"cannot write to stdout: {exc.strerror or exc}", EXIT_WRITE_ERROR
-                ) from None
+
+    def write(self, text: str) -> int:
+        if not self.gone:
+            try:
+                return self.stream.write(text)
+            except (OSError, ValueError) as exc:
+                self._failed(exc)
+        return len(text)
+
+    def flush(self) -> None:
+        if not self.gone:
+            try:
+                self.stream.flush()
+            except (OSError, ValueError) as exc:
+                self._failed(exc)
+
+    def __getattr__(self, name: str) -> Any:
+        # encoding, isatty, fileno, ...: those of the real stream.
+        return getattr(self.stream, name)
+
+    def _failed(self, exc: BaseException) -> None:
+        self.gone = True
+        # Point stdout at devnull so that the interpreter's final flush of the text the
+        # stream still buffers does not fail again.
+        with contextlib.suppress(OSError, ValueError, AttributeError, io.UnsupportedOperation):
+            os.dup2(os.open(os.devnull, os.O_WRONLY), self.stream.fileno())
+        if isinstance(exc, OSError) and exc.errno not in (errno.EPIPE, errno.EBADF):
+            self.failure = f"cannot write to stdout: {exc.strerror or exc}"
 
 
 def _summary_lines(outcome: _Outcome, n_steps: int) -> list[str]:
@@ -686,7 +714,6 @@ def main(argv: Sequence[str] | None = None) -> int:
         The exit status (see the module docstring).
     """
     _reserve_std_fds()
-    _Stdout.gone = False
     args = _parser().parse_args(argv)
     commands = {
         "paper": _cmd_paper,
@@ -698,6 +725,25 @@ def main(argv: Sequence[str] | None = None) -> int:
         "tune": _tune.command,
     }
     command = commands[args.command]
+    real = sys.stdout
+    stdout = _Stdout(real) if real is not None else None
+    sys.stdout = stdout
+    try:
+        status = _dispatch(command, args)
+        if stdout is not None:
+            stdout.flush()  # what print() left buffered, inside the guard
+    finally:
+        sys.stdout = real
+    if stdout is not None and stdout.failure is not None:
+        _error(stdout.failure)
+        # The command's own outcome wins (a safe stop at a joint limit is 4 even if its
+        # summary could not be printed; its files are written).
+        return status if status != EXIT_OK else EXIT_WRITE_ERROR
+    return status
+
+
+def _dispatch(command: Callable[[argparse.Namespace], int], args: argparse.Namespace) -> int:
+    """Run `command`, turning its exceptions into an exit status (module docstring)."""
     try:
         with _sigterm_as_interrupt():
             return command(args)
@@ -707,12 +753,6 @@ def main(argv: Sequence[str] | None = None) -> int:
     except ConfigError as exc:
         _error(str(exc))
         return EXIT_BAD_INPUT
-    except BrokenPipeError:
-        # A command that prints with print() (params, bench, study) and a reader that
-        # went away (`| head`): no output wanted, nothing failed.
-        with contextlib.suppress(OSError, ValueError):
-            os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
-        return EXIT_OK
     except OSError as exc:
         # Reading an input file (the scenario, or the reference file it names); output
         # and stdout errors are _FailureError above.
