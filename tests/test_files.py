@@ -235,3 +235,47 @@ def test_study_and_tune_messages_quote_at_most_about_80_characters(tmp_path: Pat
         with pytest.raises(ConfigError) as info:
             load(path)
         assert "characters)" in str(info.value) and len(str(info.value)) < 500, i
+
+
+def test_a_symlink_loop_is_a_config_error_to_read_and_an_oserror_to_resolve(
+    tmp_path: Path,
+) -> None:
+    import errno
+
+    (tmp_path / "a.csv").symlink_to("b.csv")
+    (tmp_path / "b.csv").symlink_to("a.csv")
+    with pytest.raises(ConfigError, match="a symlink loop, not a file"):
+        _io.read_text(tmp_path / "a.csv")
+    with pytest.raises(OSError, match="symlink loop") as info:
+        _io.resolve_path(tmp_path / "a.csv")
+    assert info.value.errno == errno.ELOOP
+    (tmp_path / "s.toml").write_text('[reference]\npath = "a.csv"\n')
+    with pytest.raises(ConfigError, match=r"(?i)symlink loop"):
+        Scenario.load(tmp_path / "s.toml")
+
+
+def test_a_nul_in_a_file_name_is_a_config_error(tmp_path: Path) -> None:
+    bad = tmp_path / "x\0.csv"
+    with pytest.raises(ConfigError, match="cannot contain a NUL"):
+        _io.read_text(bad)
+    with pytest.raises(ConfigError, match="cannot contain a NUL"):
+        _io.atomic_write(bad, "text")
+    with pytest.raises(ConfigError, match="cannot contain a NUL"):
+        reference.load(bad)
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_a_file_name_of_another_type_is_a_config_error(tmp_path: Path) -> None:
+    sc = exoctl.Scenario.paper().replace(duration=0.01)
+    result = exoctl.simulate(sc)
+    with pytest.raises(ConfigError, match=r"Result\.to_sto path must be a str or a pathlib\.Path"):
+        result.to_sto(b"x.sto")  # type: ignore[arg-type]
+    with pytest.raises(ConfigError, match="path must be a str"):
+        _io.atomic_write(5, "text")  # type: ignore[arg-type]
+
+
+def test_a_nul_in_a_scenario_file_name_is_a_config_error(tmp_path: Path) -> None:
+    with pytest.raises(ConfigError, match="cannot contain a NUL"):
+        Scenario.from_dict({"reference": {"path": "a\0.csv"}}, base_dir=tmp_path)
+    with pytest.raises(ConfigError, match="cannot contain a NUL"):
+        exoctl.ReferenceSpec(path="/tmp/a\0.csv")

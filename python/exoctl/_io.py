@@ -28,7 +28,7 @@ from pathlib import Path
 from types import TracebackType
 from typing import IO, Any
 
-from exoctl._validate import config_error
+from exoctl._validate import config_error, shown
 
 __all__ = [
     "MAX_REFERENCE_BYTES",
@@ -38,9 +38,11 @@ __all__ = [
     "atomic_save",
     "atomic_write",
     "atomic_writer",
+    "file_path",
     "read_bytes",
     "read_text",
     "read_toml_text",
+    "resolve_path",
 ]
 
 #: Largest reference data file read, bytes (a 10 min trial of 40 columns at 100 Hz in
@@ -70,6 +72,53 @@ def _kind(mode: int) -> str:
     return "not a regular file"
 
 
+def _name_error(path: object) -> ValueError | None:
+    """The error for a file name no file can have (a NUL character), or None."""
+    text = os.fsdecode(path) if isinstance(path, (str, bytes, os.PathLike)) else ""
+    if "\0" in text:
+        return config_error(f"{shown(text)}: a file name cannot contain a NUL character")
+    return None
+
+
+def file_path(value: object, what: str = "path") -> Path:
+    """`value` as a :class:`Path`: a str or ``os.PathLike`` without a NUL character.
+
+    Raises
+    ------
+    ConfigError
+        For another type (bytes, a number) or a NUL in the name; the message names
+        `what`.
+    """
+    if isinstance(value, bytes) or not isinstance(value, (str, os.PathLike)):
+        raise config_error(f"{what} must be a str or a pathlib.Path, got {shown(value)}")
+    bad = _name_error(value)
+    if bad is not None:
+        raise bad
+    return Path(value)
+
+
+def resolve_path(path: Path) -> Path:
+    """``path.resolve()``, with a symlink loop an :class:`OSError` (ELOOP) naming `path`.
+
+    Python 3.11/3.12 raise ``RuntimeError("Symlink loop ...")`` there, which is no
+    file error; the callers report OSErrors (reading: exit 2, writing: exit 1).
+
+    Raises
+    ------
+    ConfigError
+        If the name holds a NUL character.
+    OSError
+        ELOOP for a symlink loop.
+    """
+    bad = _name_error(path)
+    if bad is not None:
+        raise bad
+    try:
+        return path.resolve()
+    except RuntimeError:
+        raise OSError(errno.ELOOP, "symlink loop", str(path)) from None
+
+
 def read_bytes(path: Path, max_bytes: int) -> bytes:
     """Read a regular file of at most `max_bytes` bytes.
 
@@ -94,7 +143,16 @@ def read_bytes(path: Path, max_bytes: int) -> bytes:
     # O_NONBLOCK: opening a FIFO must not wait for a writer; it has no effect on the
     # regular files read below. The type is checked on the open descriptor (fstat), so
     # the file cannot be swapped between the check and the read.
-    fd = os.open(path, os.O_RDONLY | os.O_NONBLOCK | getattr(os, "O_CLOEXEC", 0))
+    bad = _name_error(path)
+    if bad is not None:
+        raise bad
+    try:
+        fd = os.open(path, os.O_RDONLY | os.O_NONBLOCK | getattr(os, "O_CLOEXEC", 0))
+    except OSError as exc:
+        if exc.errno == errno.ELOOP:
+            # The input names a symlink that leads back to itself: a wrong file name.
+            raise config_error(f"{path}: a symlink loop, not a file") from None
+        raise
     try:
         info = os.fstat(fd)
     except BaseException:
@@ -283,7 +341,7 @@ def atomic_writer(path: Path, *, binary: bool = False) -> Iterator[IO[Any]]:
         Write the content to it. If the block raises, the temporary file is removed and
         `path` is left untouched.
     """
-    path = Path(path)
+    path = file_path(path)
     # The rename would replace whatever is at `path`: as root, a device such as /dev/null
     # would be deleted, and a directory gives an error naming the temporary file.
     with contextlib.suppress(FileNotFoundError):

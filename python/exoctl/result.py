@@ -23,8 +23,8 @@ import numpy as np
 from numpy.typing import NDArray
 
 from exoctl import _core, metrics
-from exoctl._io import atomic_write
-from exoctl._validate import choice, readonly
+from exoctl._io import atomic_write, file_path
+from exoctl._validate import choice, config_error, readonly
 from exoctl.scenario import Scenario
 
 if TYPE_CHECKING:
@@ -219,7 +219,10 @@ class Result:
         """
         missing = [k for k in ("t", *SERIES) if k not in arrays]
         if missing:
-            raise ValueError(f"simulation output lacks {', '.join(missing)}")
+            raise config_error(
+                f"Result.from_arrays: the arrays lack {', '.join(missing)} (keys needed: "
+                f"{', '.join(('t', *SERIES))})"
+            )
         return cls(scenario, arrays["t"], *(arrays[k] for k in SERIES))
 
     @property
@@ -345,7 +348,7 @@ class Result:
             labels = list(actuators)
             applied = self.tau + self.disturbance
             columns = [applied[0], applied[1]]
-        path = Path(path)
+        path = file_path(path, "Result.to_sto path")
         atomic_write(path, _sto_text(f"exoctl {self.controller} {kind}", labels, self.t, columns))
         return path
 

@@ -162,6 +162,10 @@ def _optional_path(name: str, path: Any) -> str | None:
     text = os.fspath(path) if isinstance(path, os.PathLike) else path
     if not isinstance(text, str) or not text:
         raise config_error(f"{name} must be a non-empty string or None, got {path!r}")
+    if "\0" in text:
+        raise config_error(
+            f"{name}: a file name cannot contain a NUL character, got {v.shown(text)}"
+        )
     return text
 
 
@@ -550,13 +554,25 @@ class DisturbanceSpec:
         Parameters
         ----------
         samples : array_like, shape (2, N) or (N, 2)
-            Hip and knee torque per step, N·m (a (2, 2) array is read as (N, 2)).
+            Hip and knee torque per step, N·m. A (2, 2) array is refused: which axis is
+            time cannot be told from it.
 
         Returns
         -------
         DisturbanceSpec
+
+        Raises
+        ------
+        ConfigError
+            For a (2, 2) array, or samples that are not a table of finite torques.
         """
         a = _real_array(samples, "DisturbanceSpec.values")
+        if a.shape == (2, 2):
+            raise config_error(
+                "DisturbanceSpec.from_array: a (2, 2) array is ambiguous (2 steps as (N, 2) "
+                "rows of hip, knee, or (2, N) rows per joint); give (2, N) or (N, 2) with N "
+                "!= 2, e.g. DisturbanceSpec(kind='table', values=[[hip, knee], ...])"
+            )
         if a.ndim == 2 and a.shape[0] == 2 and a.shape[1] != 2:
             a = a.T
         return cls(kind="table", amplitude=0.0, values=_table_rows(a, "DisturbanceSpec.values"))
@@ -1218,6 +1234,18 @@ class Scenario:
             return from_table(cls, data, base_dir=base_dir)
         except _core.ConfigError as exc:
             raise prefixed(f"{source}:", exc) from None
+        except (RuntimeError, ValueError) as exc:
+            # Path.resolve() of a file name in the scenario (_codec.from_table) raises
+            # RuntimeError for a symlink loop (Python < 3.13) and ValueError for a NUL
+            # in the name: a wrong file name, not a crash.
+            text = str(exc).lower()
+            if "symlink loop" in text:
+                raise config_error(f"{source}: {exc}; name the file itself") from None
+            if "null byte" in text:
+                raise config_error(
+                    f"{source}: a file name cannot contain a NUL character"
+                ) from None
+            raise
 
     def to_toml(self) -> str:
         """Return the scenario as a TOML document; :meth:`from_toml` reads it back exactly.
