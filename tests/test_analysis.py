@@ -189,3 +189,29 @@ H10 = np.zeros(11)
 def test_parameters_are_the_cores_ranges(call: object, message: str) -> None:
     with pytest.raises(exoctl.ConfigError, match=message.replace("(", r"\(")):
         call()  # type: ignore[operator]
+
+
+def test_an_overflowing_linear_run_is_an_error_not_an_inf() -> None:
+    w = analysis.gl_weights(-1.7, 10)
+    with pytest.raises(OverflowError, match=r"overflowed float64 \(at step 1 of 100\)"):
+        analysis.simulate_linear(1e308, w, np.ones(11), 100, c1=10, dt=1e-3)
+
+
+def test_all_zero_weights_have_no_critical_gain() -> None:
+    with pytest.raises(exoctl.ConfigError, match="weights are all zero"):
+        analysis.critical_gain(np.zeros(5), c1=10, dt=1e-3)
+
+
+def test_surface_recursion_checks_its_samples() -> None:
+    kw = {"c1": 10.0, "c2": 1.0, "lam": 0.5, "beta": 0.5, "memory": 5, "dt": 1e-3}
+    with pytest.raises(exoctl.ConfigError, match="r must hold one value per sample of e: 5"):
+        analysis.surface_recursion(np.ones(5), np.ones(4), **kw)
+    with pytest.raises(exoctl.ConfigError, match=r"e must be finite; e\[2\] is nan"):
+        analysis.surface_recursion(np.array([0.0, 1.0, np.nan]), np.zeros(3), **kw)
+    with pytest.raises(exoctl.ConfigError, match="at most 10000000"):
+        # A view of 10^8 samples: refused from its length, before any work on it.
+        analysis.surface_recursion(np.broadcast_to(0.0, (10**8,)), np.zeros(5), **kw)
+    with pytest.raises(OverflowError, match="surface_recursion overflowed"):
+        analysis.surface_recursion(np.full(3, 1e308), np.full(3, 1e308), **kw)
+    out = analysis.surface_recursion(np.ones(3), np.zeros(3), **kw)
+    assert out.shape == (3,) and np.isfinite(out).all()

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 import warnings
 
 import numpy as np
@@ -348,3 +349,22 @@ def test_too_many_episodes_are_refused_before_any_is_built() -> None:
     assert time.perf_counter() - began < 5.0
     with pytest.raises(exoctl.ConfigError, match="scenarios must be a Scenario or a sequence"):
         envs.GaitTrackingEnv(5)  # type: ignore[arg-type]
+
+
+def test_reset_refuses_an_unknown_option_key() -> None:
+    env = envs.GaitTrackingEnv(PAPER.replace(duration=0.01))
+    with pytest.raises(exoctl.ConfigError, match="unknown key 'epsiode'; known keys: 'episode'"):
+        env.reset(options={"epsiode": 0})
+    vec = envs.GaitTrackingVectorEnv(2, PAPER.replace(duration=0.01))
+    with pytest.raises(exoctl.ConfigError, match="unknown key 'epsiode'"):
+        vec.reset(options={"epsiode": 0})
+
+
+def test_vector_env_names_the_environment_of_a_refused_action() -> None:
+    vec = envs.GaitTrackingVectorEnv(3, PAPER.replace(duration=0.01))
+    vec.reset(seed=0, options={"episode": 0})
+    actions = np.zeros((3, 2))
+    actions[2, 1] = np.inf
+    with pytest.raises(exoctl.NonFiniteInputError, match=r"^environment 2: .*action\[1\]") as info:
+        vec.step(actions)
+    assert info.value.component == 1 and info.value.value == math.inf

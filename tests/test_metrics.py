@@ -142,3 +142,15 @@ def test_format_comparison_pairs_our_rows_with_the_published_ones() -> None:
     assert published[1][1:] == ["0.0056", "0.0370*", "0.0253", "0.0128", "0.0105", "0.0529"]
     assert lines[-1].startswith("* FTSMC:") and "MAE <= RMSE" in lines[-1]
     assert all(math.isfinite(float(x)) for o in ours for x in o[2:])
+
+
+def test_metrics_of_no_samples_are_config_errors() -> None:
+    import exoctl
+
+    with pytest.raises(exoctl.ConfigError, match="at least 1 sample"):
+        metrics.rmse([])
+    sc = exoctl.Scenario.paper()
+    empty = {k: np.zeros((2, 0)) for k in exoctl.simulation.SERIES} | {"t": np.zeros(0)}
+    stopped = exoctl.Result.from_arrays(sc, empty)  # a joint-limit stop at step 0
+    with pytest.raises(exoctl.ConfigError, match="stopped before its second step has no metrics"):
+        metrics.summarize(stopped)

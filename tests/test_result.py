@@ -122,3 +122,10 @@ def test_to_sto_of_an_unknown_kind_quotes_little_of_it(result: Result) -> None:
     with pytest.raises(exoctl.ConfigError, match="kind must be one of") as info:
         result.to_sto("unused.sto", kind="x" * 10_000)
     assert len(str(info.value)) < 300 and "characters) (str)" in str(info.value)
+
+
+def test_from_arrays_names_the_missing_keys() -> None:
+    sc = exoctl.Scenario.paper()
+    arrays = {k: np.zeros((2, 3)) for k in SERIES if k != "tau"} | {"t": np.zeros(3)}
+    with pytest.raises(exoctl.ConfigError, match="the arrays lack tau"):
+        Result.from_arrays(sc, arrays)

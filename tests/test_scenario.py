@@ -324,3 +324,15 @@ def test_from_toml_of_bytes_says_it_needs_a_str() -> None:
         Scenario.from_toml(b'controller = "csmc"')  # type: ignore[arg-type]
     with pytest.raises(exoctl.ConfigError, match=r"s.toml: .* as a str, got NoneType$"):
         Scenario.from_toml(None, source="s.toml")  # type: ignore[arg-type]
+
+
+def test_disturbance_from_a_square_two_by_two_array_is_refused() -> None:
+    import numpy as np
+
+    with pytest.raises(
+        exoctl.ConfigError, match=r"\(2, 2\) array is ambiguous.*\(2, N\) or \(N, 2\)"
+    ):
+        exoctl.DisturbanceSpec.from_array(np.eye(2))
+    # Both unambiguous layouts give the same table.
+    a = np.arange(6.0).reshape(3, 2)
+    assert exoctl.DisturbanceSpec.from_array(a) == exoctl.DisturbanceSpec.from_array(a.T)

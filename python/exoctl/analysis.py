@@ -113,6 +113,37 @@ def _weights(weights: FloatArray, most: int, why: str, name: str = "weights") ->
     return w
 
 
+def _samples(x: FloatArray, name: str) -> FloatArray:
+    """`x` as a 1-D float array of 1 to the core's ``MAX_STEPS`` finite samples (a run's
+    longest), checked before anything is built from its length."""
+    try:
+        a = np.asarray(x)
+    except (TypeError, ValueError):
+        raise v.config_error(f"{name} must be a 1-D array of numbers, got {v.shown(x)}") from None
+    if a.dtype.kind not in "iuf" or a.ndim != 1 or a.size == 0:
+        raise v.config_error(
+            f"{name} must be a non-empty 1-D array of real numbers (one per step), got shape "
+            f"{a.shape} of {a.dtype}"
+        )
+    if a.size > _core.MAX_STEPS:
+        raise v.config_error(
+            f"{name} has {a.size} samples; at most {_core.MAX_STEPS} (the core's MAX_STEPS)"
+        )
+    a = a.astype(np.float64)
+    if not np.isfinite(a).all():
+        i = int(np.flatnonzero(~np.isfinite(a))[0])
+        raise v.config_error(f"{name} must be finite; {name}[{i}] is {float(a[i])!r}")
+    return a
+
+
+def _overflowed(what: str, where: str) -> OverflowError:
+    """The error for a result beyond float64: an inf or NaN returned would read as data."""
+    return OverflowError(
+        f"{what} overflowed float64 ({where}): the loop diverges with these inputs; use "
+        "fewer steps or a smaller gain (spectral_radius tells the growth per step)"
+    )
+
+
 def _loop(c1: float, dt: float) -> None:
     """`c1` in AFOFTSMC's range (the core's) and ``dt > 0``."""
     _check(dt, c1=c1)
@@ -185,7 +216,8 @@ def simulate_linear(
 
     Returns ``e(1..steps)``; ``history`` is ``(e(0), e(-1), ..., e(-L))``, one value per
     weight. ``steps`` is 0 to the core's ``MAX_STEPS`` (a run's longest), the weights at
-    most ``MAX_MEMORY + 1`` (the core's longest memory); ConfigError otherwise.
+    most ``MAX_MEMORY + 1`` (the core's longest memory); ConfigError otherwise. An
+    ``e`` beyond float64 is an OverflowError naming the step, not an inf returned.
     """
     gain = _gain(gain)
     steps = v.integer("steps", steps, minimum=0, maximum=_core.MAX_STEPS)
@@ -199,10 +231,13 @@ def simulate_linear(
         )
     window = list(h)
     out = np.empty(steps)
-    for k in range(steps):
-        nxt = (1.0 - c1 * dt) * window[0] - gain * float(np.dot(w, window))
-        window = [nxt, *window[:-1]]
-        out[k] = nxt
+    with np.errstate(over="ignore", invalid="ignore"):  # checked below, per step
+        for k in range(steps):
+            nxt = (1.0 - c1 * dt) * window[0] - gain * float(np.dot(w, window))
+            if not math.isfinite(nxt):
+                raise _overflowed("simulate_linear: e", f"at step {k + 1} of {steps}")
+            window = [nxt, *window[:-1]]
+            out[k] = nxt
     return out
 
 
@@ -220,13 +255,22 @@ def surface_recursion(
     """The right-hand side of the surface recursion for ``e(k+1)``, ``k = 0..len(e)-1``.
 
     ``e`` is one joint's position error ``e1(0..N-1)`` (history before 0 is zero, as in
-    the core), ``r`` the reference term ``q_d(k+1) - q_d(k) - T qd_d(k)``.
+    the core), ``r`` the reference term ``q_d(k+1) - q_d(k) - T qd_d(k)``, one value
+    per sample of ``e``. Both are finite, 1 to the core's ``MAX_STEPS`` samples
+    (ConfigError otherwise); a result beyond float64 is an OverflowError.
     """
     _check(dt, c1=c1, c2=c2, beta=beta, **{"lambda": lam, "memory": memory})
-    e = np.asarray(e, dtype=np.float64)
-    phi = np.abs(e) ** beta * np.sign(e)
-    frac = np.convolve(phi, gl_weights(lam, memory))[: len(e)]
-    out: FloatArray = (1.0 - c1 * dt) * e - c2 * dt ** (1.0 - lam) * frac + np.asarray(r)
+    e = _samples(e, "e")
+    r = _samples(r, "r")
+    if r.shape != e.shape:
+        raise v.config_error(f"r must hold one value per sample of e: {e.size}, got {r.size}")
+    with np.errstate(over="ignore", invalid="ignore"):  # checked below
+        phi = np.abs(e) ** beta * np.sign(e)
+        frac = np.convolve(phi, gl_weights(lam, memory))[: len(e)]
+        out: FloatArray = (1.0 - c1 * dt) * e - c2 * dt ** (1.0 - lam) * frac + r
+    if not np.isfinite(out).all():
+        i = int(np.flatnonzero(~np.isfinite(out))[0])
+        raise _overflowed("surface_recursion", f"at sample {i}")
     return out
 
 
@@ -258,20 +302,27 @@ def critical_gain(weights: FloatArray, *, c1: float, dt: float, grid: int = 1 <<
     of ``grid`` points over ``[0, pi]`` (``W`` by FFT) and refines each by bisection on
     the exact sum. ``grid`` is raised to at least ``16 (L + 1)`` so that ``W`` is resolved.
 
-    ``grid`` is 1 to :data:`MAX_GRID`, the weights at most ``MAX_GRID // 16``
-    (ConfigError otherwise).
+    ``grid`` is 1 to :data:`MAX_GRID`, the weights at most ``MAX_GRID // 16`` and not all
+    zero (ConfigError otherwise).
     """
     from scipy.optimize import brentq
 
     grid = v.integer("grid", grid, minimum=1, maximum=MAX_GRID)
     w = _weights(weights, MAX_GRID // 16, "MAX_GRID // 16: the grid has 16 points per weight")
+    if not np.any(w):
+        # W(w) = 0 everywhere: K = (1 - c1 T - z) / W has no value; inf/nan came back.
+        raise v.config_error(
+            "weights are all zero, so the memory term vanishes and no gain moves a root; "
+            "give GL weights (gl_weights) with at least one nonzero value"
+        )
     _loop(c1, dt)
     a = 1.0 - c1 * dt
     n = max(grid, 16 * len(w))
     n_fft = 2 * n
     spectrum = np.fft.rfft(w, n_fft)[: n + 1]  # W(w) at w = pi m / n, m = 0..n
     omega = np.pi * np.arange(n + 1) / n
-    k_of = (a - np.exp(1j * omega)) / spectrum
+    with np.errstate(divide="ignore", invalid="ignore"):  # a zero of W: a pole, skipped
+        k_of = (a - np.exp(1j * omega)) / spectrum
     j = np.arange(len(w))
 
     def im_k(om: float) -> float:

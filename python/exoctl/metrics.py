@@ -26,6 +26,8 @@ from typing import Any, Protocol
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from exoctl._validate import config_error
+
 __all__ = [
     "COLUMNS",
     "HEADS",
@@ -74,10 +76,13 @@ class _RunLike(Protocol):
 def _series(x: ArrayLike, name: str, min_samples: int = 1) -> Array:
     a = np.asarray(x, dtype=np.float64)
     if a.ndim == 0:
-        raise ValueError(f"{name} must have a time axis (last), got a scalar")
+        raise config_error(f"{name} must have a time axis (last), got a scalar")
     if a.shape[-1] < min_samples:
-        raise ValueError(
-            f"{name} needs at least {min_samples} sample(s) on its last axis, got shape {a.shape}"
+        # ConfigError (a ValueError): a metric of no samples is a caller's mistake. A run
+        # that stopped at its first step has no metrics (the CLI writes no row for it).
+        raise config_error(
+            f"{name} needs at least {min_samples} sample(s) on its last axis, got shape "
+            f"{a.shape}; a run stopped before its second step has no metrics"
         )
     return a
 
@@ -96,8 +101,8 @@ def rmse(e: ArrayLike) -> Array:
 
     Raises
     ------
-    ValueError
-        If `e` is a scalar or has no samples.
+    ConfigError
+        (a ValueError) If `e` is a scalar or has no samples.
 
     Examples
     --------
@@ -127,8 +132,8 @@ def mae(e: ArrayLike) -> Array:
 
     Raises
     ------
-    ValueError
-        If `e` is a scalar or has no samples.
+    ConfigError
+        (a ValueError) If `e` is a scalar or has no samples.
 
     Examples
     --------
@@ -153,8 +158,8 @@ def max_error(e: ArrayLike) -> Array:
 
     Raises
     ------
-    ValueError
-        If `e` is a scalar or has no samples.
+    ConfigError
+        (a ValueError) If `e` is a scalar or has no samples.
 
     Examples
     --------
@@ -179,8 +184,8 @@ def peak_torque(tau: ArrayLike) -> Array:
 
     Raises
     ------
-    ValueError
-        If `tau` is a scalar or has no samples.
+    ConfigError
+        (a ValueError) If `tau` is a scalar or has no samples.
     """
     out: Array = np.max(np.abs(_series(tau, "tau")), axis=-1)
     return out
@@ -201,8 +206,8 @@ def chattering(tau: ArrayLike) -> Array:
 
     Raises
     ------
-    ValueError
-        If `tau` has fewer than 2 samples.
+    ConfigError
+        (a ValueError) If `tau` has fewer than 2 samples.
 
     Examples
     --------
@@ -278,13 +283,13 @@ def summarize(result: _RunLike, label: str | None = None) -> Row:
 
     Raises
     ------
-    ValueError
-        If the arrays do not have shape (2, N) with N >= 2.
+    ConfigError
+        (a ValueError) If the arrays do not have shape (2, N) with N >= 2.
     """
     e = _series(result.e, "e")
     tau = _series(result.tau, "tau", 2)
     if e.ndim != 2 or e.shape[0] != 2 or tau.shape != e.shape:
-        raise ValueError(f"e and tau must both have shape (2, N), got {e.shape} and {tau.shape}")
+        raise config_error(f"e and tau must both have shape (2, N), got {e.shape} and {tau.shape}")
     r, a, m = rmse(e), mae(e), max_error(e)
     p, c = peak_torque(tau), chattering(tau)
     return Row(

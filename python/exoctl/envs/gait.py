@@ -7,6 +7,7 @@ the core writes into and speaks Gymnasium's API.
 
 from __future__ import annotations
 
+import math
 import numbers
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
@@ -235,8 +236,12 @@ def _seed(name: str, seed: Any) -> Any:
     return None if seed is None else v.integer(name, seed, minimum=0)
 
 
+#: The keys of ``reset(options=...)``.
+RESET_OPTIONS = ("episode",)
+
+
 def _checked_options(options: Any) -> Mapping[str, Any]:
-    """`reset`'s options: None (no options) or a mapping."""
+    """`reset`'s options: None (no options) or a mapping of :data:`RESET_OPTIONS` keys."""
     if options is None:
         return {}
     if not isinstance(options, Mapping):
@@ -244,7 +249,28 @@ def _checked_options(options: Any) -> Mapping[str, Any]:
             f"options must be a dict such as {{'episode': 0}}, got {v.shown(options)} "
             f"({type(options).__name__})"
         )
+    unknown = [k for k in options if k not in RESET_OPTIONS]
+    if unknown:
+        # A misspelt key ('epsiode') was ignored: the episode was drawn at random.
+        raise v.config_error(
+            f"reset() options: unknown key {v.shown(unknown[0])}; known keys: "
+            + ", ".join(repr(k) for k in RESET_OPTIONS)
+        )
     return options
+
+
+def _which_env(exc: Any, actions: Array) -> Exception:
+    """The core's refusal of an action (it names ``action[c]``, not the environment)
+    with the index of the environment whose action it was, same type and fields."""
+    column = actions[:, int(exc.component)]
+    value = float(exc.value)
+    hits = np.flatnonzero(np.isnan(column) if math.isnan(value) else column == value)
+    if hits.size == 0:
+        return exc  # type: ignore[no-any-return]
+    error = type(exc)(f"environment {int(hits[0])}: {exc}")
+    for name in ("input", "component", "value"):
+        setattr(error, name, getattr(exc, name))
+    return error  # type: ignore[no-any-return]
 
 
 def _controlled(sc: Scenario, residual_to: str | None) -> Scenario:
@@ -588,15 +614,18 @@ position_weight, velocity_weight, rate_weight, stop_penalty, render_mode
         a = np.ascontiguousarray(given, dtype=np.float64)
         if a.shape != (self.num_envs, 2):
             raise v.config_error(f"actions must have shape ({self.num_envs}, 2), got {a.shape}")
-        self._batch.step_all(
-            a,
-            self._reset_to,
-            self._obs,
-            self._reward,
-            self._terminated,
-            self._truncated,
-            self._stop,
-        )
+        try:
+            self._batch.step_all(
+                a,
+                self._reset_to,
+                self._obs,
+                self._reward,
+                self._terminated,
+                self._truncated,
+                self._stop,
+            )
+        except _core.NonFiniteInputError as exc:
+            raise _which_env(exc, a) from None
         info: dict[str, Any] = {}
         if self._pending:
             mask = self._reset_to >= 0
