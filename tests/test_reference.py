@@ -395,8 +395,12 @@ def _dense_derivative(series: FourierSeries, t: np.ndarray, order: int) -> np.nd
 
 
 @pytest.mark.parametrize("harmonics", [0, 1, 12, 30])
-def test_blockwise_fit_and_evaluation_equal_the_dense_ones(harmonics: int) -> None:
-    # More samples than one block (_chunk), so the block boundaries are crossed.
+def test_blockwise_fit_and_evaluation_equal_the_dense_ones(
+    harmonics: int, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    # Blocks of 4096 values: the 3000 samples are fitted by the blockwise normal
+    # equations, and evaluated in several blocks of times.
+    monkeypatch.setattr(reference, "_BLOCK_ELEMENTS", 2**12)
     t = np.linspace(0.0, 1.2, 3000, endpoint=False)
     q = np.vstack([np.sin(2 * np.pi * t / 1.2) + 0.1 * np.cos(6 * np.pi * t / 1.2), 0.3 * t])
     series = fit_fourier(t, q, harmonics=harmonics, period=1.2)
@@ -449,3 +453,13 @@ def test_a_large_fit_needs_no_design_matrix() -> None:
 def test_a_directory_as_reference_path_says_so(tmp_path: Path) -> None:
     with pytest.raises(ConfigError, match="a directory, not a reference file"):
         reference.load(tmp_path)
+
+
+def test_a_small_fit_is_the_dense_least_squares_bit_for_bit() -> None:
+    # The bundled stride (74 samples) is below one block: the SVD of the whole design
+    # matrix, as before, so every documented run is unchanged.
+    cycle, period = reference.cycle_period(reference.load_bundled())
+    t = cycle.t - cycle.t[0]
+    series = fit_fourier(t, cycle.q, harmonics=12, period=period)
+    coef = _dense_fit(t, cycle.q, 12, period)
+    assert np.array_equal(series.mean, coef[0]) and np.array_equal(series.cos, coef[1:13].T)

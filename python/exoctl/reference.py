@@ -777,23 +777,31 @@ def fit_fourier(
     if n < unknowns:
         raise config_error(f"{harmonics} harmonics need at least {unknowns} samples, got {n}")
     w = np.arange(1, harmonics + 1) * (2.0 * math.pi / period)
-    # The normal equations A^T A c = A^T q, summed block by block: O(H^2 + block) memory
-    # where the n x (2H + 1) design matrix A took 3 GiB (2M samples, 100 harmonics), and
-    # one matrix product per block (a blockwise QR was 30x slower). On a stride's uniform
-    # samples A's columns are orthogonal, so squaring its condition number costs nothing.
-    gram = np.zeros((unknowns, unknowns))
-    rhs = np.zeros((unknowns, 2))
-    step = _chunk(unknowns)
-    for start in range(0, n, step):
-        phase = np.outer(t_arr[start : start + step], w)
-        block = np.hstack([np.ones((phase.shape[0], 1)), np.cos(phase), np.sin(phase)])
-        gram += block.T @ block
-        rhs += block.T @ q_arr[:, start : start + step].T
-    try:
-        # gram's eigenvalues are A's singular values squared, known to about eps x the
+    if n * unknowns <= _BLOCK_ELEMENTS:
+        # Small (any stride file of gait data): the SVD least squares of the whole design
+        # matrix, the most accurate, and the coefficients of earlier versions bit for bit.
+        phase = np.outer(t_arr, w)
+        design = np.hstack([np.ones((n, 1)), np.cos(phase), np.sin(phase)])
+        system, rhs, rcond = design, q_arr.T, None
+    else:
+        # Large: the normal equations A^T A c = A^T q summed block by block, in
+        # O(H^2 + block) memory where the n x (2H + 1) design matrix A took 3 GiB (2M
+        # samples, 100 harmonics), one matrix product per block (a blockwise QR was 30x
+        # slower). A stride's uniform samples make A's columns orthogonal, so squaring
+        # its condition number costs nothing there.
+        system = np.zeros((unknowns, unknowns))
+        rhs = np.zeros((unknowns, 2))
+        step = _chunk(unknowns)
+        for start in range(0, n, step):
+            phase = np.outer(t_arr[start : start + step], w)
+            block = np.hstack([np.ones((phase.shape[0], 1)), np.cos(phase), np.sin(phase)])
+            system += block.T @ block
+            rhs += block.T @ q_arr[:, start : start + step].T
+        # A^T A's eigenvalues are A's singular values squared, known to about eps x the
         # largest: a direction below max(n, 2H + 1) eps of it is not determined.
         rcond = np.finfo(np.float64).eps * max(n, unknowns)
-        coef, _, rank, _ = np.linalg.lstsq(gram, rhs, rcond=rcond)
+    try:
+        coef, _, rank, _ = np.linalg.lstsq(system, rhs, rcond=rcond)
     except np.linalg.LinAlgError as exc:
         raise config_error(
             f"the samples cannot be fitted with {harmonics} harmonics and period {period!r} s "
