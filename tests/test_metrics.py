@@ -152,5 +152,6 @@ def test_metrics_of_no_samples_are_config_errors() -> None:
     sc = exoctl.Scenario.paper()
     empty = {k: np.zeros((2, 0)) for k in exoctl.simulation.SERIES} | {"t": np.zeros(0)}
     stopped = exoctl.Result.from_arrays(sc, empty)  # a joint-limit stop at step 0
-    with pytest.raises(exoctl.ConfigError, match="stopped before its second step has no metrics"):
+    message = r"a run of 0 sample\(s\) has no metrics \(they need 2\)"
+    with pytest.raises(exoctl.ConfigError, match=message):
         metrics.summarize(stopped)

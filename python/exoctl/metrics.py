@@ -78,11 +78,9 @@ def _series(x: ArrayLike, name: str, min_samples: int = 1) -> Array:
     if a.ndim == 0:
         raise config_error(f"{name} must have a time axis (last), got a scalar")
     if a.shape[-1] < min_samples:
-        # ConfigError (a ValueError): a metric of no samples is a caller's mistake. A run
-        # that stopped at its first step has no metrics (the CLI writes no row for it).
+        # ConfigError (a ValueError): a metric of no samples is a caller's mistake.
         raise config_error(
-            f"{name} needs at least {min_samples} sample(s) on its last axis, got shape "
-            f"{a.shape}; a run stopped before its second step has no metrics"
+            f"{name} needs at least {min_samples} sample(s) on its last axis, got shape {a.shape}"
         )
     return a
 
@@ -286,7 +284,14 @@ def summarize(result: _RunLike, label: str | None = None) -> Row:
     ConfigError
         (a ValueError) If the arrays do not have shape (2, N) with N >= 2.
     """
-    e = _series(result.e, "e")
+    e = _series(result.e, "e", 0)
+    if e.shape[-1] < 2:
+        # Chattering is a difference of samples. A run that stopped at its first step has
+        # no metrics: the CLI writes no row for it, and a partial row here would be NaN.
+        raise config_error(
+            f"a run of {e.shape[-1]} sample(s) has no metrics (they need 2); a run stopped "
+            "before its second step has only its stop to report"
+        )
     tau = _series(result.tau, "tau", 2)
     if e.ndim != 2 or e.shape[0] != 2 or tau.shape != e.shape:
         raise config_error(f"e and tau must both have shape (2, N), got {e.shape} and {tau.shape}")
