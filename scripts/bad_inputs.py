@@ -302,6 +302,60 @@ CASES: list[tuple[str, Callable[[], object]]] = [
         ),
     ),
     # -- hostile-input pass: files, sizes and messages of the Python layer --
+    # -- third hostile-input pass: reference memory, file names, analysis, envs --
+    (
+        "reference path in a symlink loop",
+        lambda: Scenario.from_dict(
+            {"reference": {"path": "loop-a.csv"}},
+            base_dir=_special(
+                "loops",
+                lambda p: (
+                    p.mkdir(),
+                    (p / "loop-a.csv").symlink_to("loop-b.csv"),
+                    (p / "loop-b.csv").symlink_to("loop-a.csv"),
+                ),
+            ),
+        ),
+    ),
+    ("reference file name with a NUL", lambda: reference.load(WORK / "x\0.csv")),
+    ('reference path = "."', lambda: reference.load(".")),
+    ("Result.to_sto(b'x.sto')", lambda: exoctl.simulate(SHORT).to_sto(b"x.sto")),
+    (
+        "Result.from_arrays of t, q and qd only",
+        lambda: exoctl.Result.from_arrays(
+            SHORT, {"t": np.zeros(1)} | {k: np.zeros((2, 1)) for k in ("q", "qd")}
+        ),
+    ),
+    ("metrics.rmse([])", lambda: exoctl.metrics.rmse([])),
+    ("disturbance table of shape (2, 2)", lambda: DisturbanceSpec.from_array(np.eye(2))),
+    (
+        "linear loop with gain 1e308 (overflow)",
+        lambda: analysis.simulate_linear(
+            1e308, analysis.gl_weights(-1.7, 10), np.ones(11), 100, c1=10.0, dt=1e-3
+        ),
+    ),
+    (
+        "critical gain of all-zero weights",
+        lambda: analysis.critical_gain(np.zeros(5), c1=10.0, dt=1e-3),
+    ),
+    (
+        "surface recursion with e and r of different lengths",
+        lambda: analysis.surface_recursion(
+            np.ones(5), np.ones(4), c1=10.0, c2=1.0, lam=0.5, beta=0.5, memory=5, dt=1e-3
+        ),
+    ),
+    (
+        "env reset(options={'epsiode': 0})",
+        lambda: envs.GaitTrackingEnv(SHORT).reset(options={"epsiode": 0}),
+    ),
+    (
+        "vector env action NaN in environment 1",
+        lambda: (
+            vec := envs.GaitTrackingVectorEnv(2, SHORT),
+            vec.reset(seed=0),
+            vec.step(np.array([[0.0, 0.0], [np.nan, 0.0]])),
+        ),
+    ),
     (
         "TOML key of 50,000 dotted parts",
         lambda: Scenario.from_toml(".".join(["a"] * 50_000) + " = 1", source="bad.toml"),
