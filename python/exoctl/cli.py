@@ -72,9 +72,9 @@ from exoctl import __version__, _progress, _validate, metrics, paper
 from exoctl import bench as _bench
 from exoctl import parameters as _parameters
 from exoctl._core import ConfigError, DivergenceError, JointLimitError
-from exoctl._io import OutputSet, atomic_write
+from exoctl._io import OutputSet, atomic_write, atomic_writer
 from exoctl.reference import SIDES, UNITS, FitReport, check_plausible, fit_cycle_report
-from exoctl.result import COLUMNS, STO_KINDS
+from exoctl.result import COLUMNS, STO_KINDS, write_table
 from exoctl.scenario import CONTROLLERS, PLANTS, PRESETS, ReferenceSpec, Scenario
 from exoctl.simulation import SERIES, Result, simulate
 from exoctl.study import cli as _study
@@ -289,13 +289,11 @@ def _row(label: str, result: Result) -> metrics.Row | None:
 # --------------------------------------------------------------------------- files
 
 
-def _timeseries_csv(result: Result) -> str:
-    buf = io.StringIO()
-    # %.17g keeps every float64 exactly.
-    np.savetxt(
-        buf, result.as_array(), fmt="%.17g", delimiter=",", header=",".join(COLUMNS), comments=""
-    )
-    return buf.getvalue()
+def _write_timeseries_csv(result: Result, path: Path) -> None:
+    series = [getattr(result, name)[j] for name in SERIES for j in (0, 1)]
+    # Streamed in blocks of rows (a run of MAX_STEPS steps is a 3 GB file).
+    with atomic_writer(path) as f:
+        write_table(f, result.t, series, delimiter=",", header=COLUMNS)
 
 
 _STATUS_COLUMNS = ("steps", "partial", "stop_reason")
@@ -364,7 +362,7 @@ def write_timeseries(result: Result, label: str, out_dir: Path) -> list[Path]:
     """
     out_dir.mkdir(parents=True, exist_ok=True)
     path = out_dir / f"timeseries_{label}.csv"
-    atomic_write(path, _timeseries_csv(result))
+    _write_timeseries_csv(result, path)
     return [path, *(result.to_sto(out_dir / f"{kind}_{label}.sto", kind) for kind in STO_KINDS)]
 
 

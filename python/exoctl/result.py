@@ -17,13 +17,13 @@ from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from types import MappingProxyType
-from typing import TYPE_CHECKING, Any, ClassVar, NamedTuple
+from typing import IO, TYPE_CHECKING, Any, ClassVar, NamedTuple
 
 import numpy as np
 from numpy.typing import NDArray
 
 from exoctl import _core, metrics
-from exoctl._io import atomic_write, file_path
+from exoctl._io import atomic_writer, file_path
 from exoctl._validate import choice, config_error, readonly
 from exoctl.scenario import Scenario
 
@@ -117,21 +117,29 @@ COLUMNS: tuple[str, ...] = (
 STO_KINDS = ("states", "controls")
 
 
-def _sto_text(name: str, labels: Sequence[str], t: Array, columns: Sequence[Array]) -> str:
+#: Rows of a table formatted at once when a run is written: a run of MAX_STEPS steps as
+#: one string was 3 GB (and its table one more copy of every series).
+TABLE_ROWS = 65_536
+
+
+def write_table(
+    f: IO[str], t: Array, columns: Sequence[Array], *, delimiter: str, header: Sequence[str]
+) -> None:
+    """Write `header`, then one row per sample (``t`` first), every float64 repr-exact
+    (``%.17g``), :data:`TABLE_ROWS` rows at a time so that memory stays O(block)."""
+    f.write(delimiter.join(header) + "\n")
+    for start in range(0, t.shape[0], TABLE_ROWS):
+        block = np.column_stack([c[start : start + TABLE_ROWS] for c in (t, *columns)])
+        np.savetxt(f, block, fmt="%.17g", delimiter=delimiter)
+
+
+def _write_sto(
+    f: IO[str], name: str, labels: Sequence[str], t: Array, columns: Sequence[Array]
+) -> None:
     """An OpenSim storage file (version 1 header, tab-separated, time first)."""
-    lines = [
-        name,
-        "version=1",
-        f"nRows={t.shape[0]}",
-        f"nColumns={len(labels) + 1}",
-        "inDegrees=no",
-        "endheader",
-        "\t".join(("time", *labels)),
-    ]
-    # repr-exact floats (%.17g): the file holds every float64 of the run.
-    table = np.column_stack([t, *columns])
-    lines += ["\t".join(f"{x:.17g}" for x in row) for row in table]
-    return "\n".join(lines) + "\n"
+    head = [name, "version=1", f"nRows={t.shape[0]}", f"nColumns={len(labels) + 1}"]
+    f.write("\n".join([*head, "inDegrees=no", "endheader"]) + "\n")
+    write_table(f, t, columns, delimiter="\t", header=("time", *labels))
 
 
 @dataclass(frozen=True, eq=False, repr=False)
@@ -349,7 +357,8 @@ class Result:
             applied = self.tau + self.disturbance
             columns = [applied[0], applied[1]]
         path = file_path(path, "Result.to_sto path")
-        atomic_write(path, _sto_text(f"exoctl {self.controller} {kind}", labels, self.t, columns))
+        with atomic_writer(path) as f:
+            _write_sto(f, f"exoctl {self.controller} {kind}", labels, self.t, columns)
         return path
 
     def to_pandas(self) -> pandas.DataFrame:
