@@ -32,7 +32,7 @@ from typing import Any
 import numpy as np
 
 from exoctl import __version__, _progress
-from exoctl._io import OutputSet, atomic_write, read_text
+from exoctl._io import OutputSet, atomic_write, read_text, resolve_path
 from exoctl._validate import config_error, shown
 from exoctl.study.runner import run_study
 from exoctl.tuning.spec import ConditionSet, Objective, TuneSpec
@@ -412,7 +412,7 @@ def _check_store(store: Path, out: Path) -> None:
     """
     if not str(store).strip() or store.name in ("", ".", ".."):
         raise OSError(errno.EINVAL, "a chunk store needs a name of its own", repr(str(store)))
-    a, b = store.resolve(), out.resolve()
+    a, b = resolve_path(store), resolve_path(out)  # a symlink loop: a clear OSError
     if a == b or b in a.parents or a in b.parents:
         raise config_error(
             f"the chunk store {shown(str(store))} and the output directory {shown(str(out))} "
