@@ -277,24 +277,8 @@ def test_bad_condition_sets_name_file_set_and_factor(
 def test_cli_tunes_and_reports_and_refuses_bad_files(
     tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:
-    path = write(
-        tmp_path,
-        """
-        [tune]
-        name = "tiny"
-        controllers = ["csmc"]
-        [space.csmc]
-        q_c = { low = 0.5, high = 50.0, log = true }
-        [train]
-        [[train.factors]]
-        field = "duration"
-        grid = [0.5]
-        [heldout]
-        [[heldout.factors]]
-        field = "duration"
-        grid = [0.6]
-        """,
-    )
+    # TINY with runs ten times as long.
+    path = write(tmp_path, TINY.replace("[0.05]", "[0.5]").replace("[0.06]", "[0.6]"))
     assert cli.main(["tune", str(path), "--trials", "2", "--quiet"]) == 0
     out = capsys.readouterr().out
     assert "held-out conditions (1)" in out and "CSMC" in out
