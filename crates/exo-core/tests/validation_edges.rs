@@ -220,6 +220,8 @@ fn a_reaching_factor_lost_to_rounding_blames_the_period() {
     };
     assert!(message(0.6, 1e-300).contains("the period dt is too small"));
     assert!(message(0.6, 1e-320).contains("the period dt is too small")); // rT underflows
+    assert!(message(2.0, 1e-300).contains("the period dt is too small")); // r > 1, rT tiny
+    assert!(message(0.0, 1e-300).contains("0 < rate < 1/dt")); // a zero rate is the rate's fault
     assert!(message(4.0, 0.25).contains("0 < rate < 1/dt"));
     assert!(message(-1.0, 1e-300).contains("0 < rate < 1/dt"));
 }
