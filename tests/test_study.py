@@ -274,6 +274,15 @@ def test_reference_paths_are_relative_to_the_study_and_checked(tmp_path: Path) -
         exoctl.Study.load(write(tmp_path, bad))
 
 
+def test_run_study_of_the_wrong_types_is_a_config_error(tmp_path: Path) -> None:
+    study = exoctl.Study.load(write(tmp_path, TINY))
+    with pytest.raises(exoctl.ConfigError, match="run_study's out must be a str or a pathlib"):
+        exoctl.run_study(study, 5)  # type: ignore[arg-type]
+    with pytest.raises(exoctl.ConfigError, match="run_study's study must be a str or a path"):
+        exoctl.run_study({"a": 1}, tmp_path / "x")  # type: ignore[arg-type]
+    assert not (tmp_path / "x").exists()
+
+
 def test_too_large_a_study_is_refused_before_it_starts(tmp_path: Path) -> None:
     text = "[study]\nsamples = 10000000\n"
     text += "[[factors]]\nfield = 'controller'\nchoice = ['csmc', 'ftsmc']\n"

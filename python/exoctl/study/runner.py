@@ -47,7 +47,7 @@ from typing import Any
 import numpy as np
 
 from exoctl import __version__, _progress
-from exoctl._io import OutputSet, atomic_save, atomic_write, read_text
+from exoctl._io import OutputSet, atomic_save, atomic_write, file_path, read_text
 from exoctl._validate import config_error, shown
 from exoctl.study.engine import (
     METRICS,
@@ -542,7 +542,7 @@ def run_study(
     """
     progress = _progress.checked(progress)
     if not isinstance(study, Study):
-        study = Study.load(study, samples=samples)
+        study = Study.load(file_path(study, "run_study's study"), samples=samples)
     elif samples is not None:
         raise config_error("samples= applies to a study file; Study.load takes it")
     if backend not in _BACKENDS:
@@ -551,7 +551,7 @@ def run_study(
         import pyarrow  # noqa: F401
     except ImportError:
         raise config_error('studies need pyarrow: pip install "exoctl[study]"') from None
-    out = Path(out) if out is not None else study.default_out()
+    out = file_path(out, "run_study's out") if out is not None else study.default_out()
     # Held to the end: a second command writing the same directory fails at once.
     with _Claim(out, str(study.name)):
         return _run(study, out, backend, address, quiet, progress)
