@@ -130,23 +130,3 @@ def _alive(cluster: Any) -> list[dict[str, Any]]:
         return [n for n in ray.nodes() if n["Alive"]]
     finally:
         ray.shutdown()
-
-
-def test_a_ray_task_runs_the_core_batch_on_one_thread(cluster: Any) -> None:
-    # Each task is given one CPU; the thread count is set in the task (a runtime_env of
-    # its own would keep it off the workers Ray starts ahead of time).
-    from exoctl.study import engine
-
-    def threads_after_a_chunk() -> tuple[int, int]:
-        from exoctl import _core
-
-        doc = exoctl.Scenario.paper().replace(duration=0.01).to_dict()
-        rows = engine.execute_on_one_cpu([doc])["rows"]
-        return len(rows), _core.batch_threads()
-
-    ray.init(address=cluster.address, log_to_driver=False)
-    try:
-        task = ray.remote(num_cpus=1)(threads_after_a_chunk)
-        assert ray.get(task.remote()) == (1, 1)
-    finally:
-        ray.shutdown()

@@ -242,18 +242,6 @@ def finish(prepared: Prepared) -> dict[str, Any]:
     }
 
 
-def execute_on_one_cpu(docs: Sequence[Mapping[str, Any]]) -> dict[str, Any]:
-    """:func:`execute` with the core's batch on one thread: a Ray task, given one CPU.
-
-    The thread count is set here rather than in the task's ``runtime_env``: a task with a
-    runtime environment of its own cannot use the workers Ray starts for a job ahead of
-    time, so every study would wait for new worker processes. The core's thread pool
-    reads ``RAYON_NUM_THREADS`` when it is first used, which in a Ray worker is here.
-    """
-    os.environ.setdefault("RAYON_NUM_THREADS", "1")
-    return execute(docs)
-
-
 def execute(docs: Sequence[Mapping[str, Any]]) -> dict[str, Any]:
     """Build each scenario document and run the buildable ones in the core's metrics mode.
 

@@ -56,7 +56,7 @@ from exoctl.study.engine import (
     SCHEMA,
     Column,
     Prepared,
-    execute_on_one_cpu,
+    execute,
     finish,
     prepare,
 )
@@ -271,7 +271,7 @@ def _ray(tasks: Iterable[_Task], address: str | None) -> Iterator[tuple[_Task, d
                 log_to_driver=False,
             )
     # One task per CPU Ray schedules, so the core's batch in it gets one thread.
-    remote = ray.remote(num_cpus=1)(execute_on_one_cpu)
+    remote = ray.remote(num_cpus=1, runtime_env={"env_vars": {"RAYON_NUM_THREADS": "1"}})(execute)
     inflight: dict[Any, _Task] = {}
     try:
         todo = iter(tasks)
