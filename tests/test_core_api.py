@@ -382,7 +382,7 @@ def test_result_validation() -> None:
     assert Result.from_arrays(sc, arrays).n_steps == 5
     with pytest.raises(ValueError, match=r"Result.tau must have shape \(2, 5\)"):
         Result.from_arrays(sc, {**arrays, "tau": np.zeros((2, 4))})
-    with pytest.raises(ValueError, match="lacks s"):
+    with pytest.raises(ValueError, match="lack s"):
         Result.from_arrays(sc, {k: v for k, v in arrays.items() if k != "s"})
 
 
