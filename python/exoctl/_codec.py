@@ -25,6 +25,7 @@ from pathlib import Path
 from typing import Any, TypeVar
 
 from exoctl import _core
+from exoctl._io import resolve_input
 from exoctl._validate import config_error
 
 __all__ = ["from_table", "to_table"]
@@ -168,7 +169,7 @@ def from_table(cls: type[_T], table: Any, where: str = "", *, base_dir: Path | N
             kwargs[name] = from_table(inner, value, sub, base_dir=base_dir)
         elif is_path and isinstance(value, str) and value and base_dir:
             path = Path(value)
-            kwargs[name] = str(path if path.is_absolute() else (base_dir / path).resolve())
+            kwargs[name] = str(path if path.is_absolute() else resolve_input(base_dir / path))
         else:
             kwargs[name] = value
     try:

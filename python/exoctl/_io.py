@@ -23,7 +23,7 @@ import os
 import shutil
 import stat
 import tempfile
-from collections.abc import Callable, Iterator
+from collections.abc import Callable, Iterator, Sequence
 from pathlib import Path
 from types import TracebackType
 from typing import IO, Any
@@ -39,9 +39,11 @@ __all__ = [
     "atomic_write",
     "atomic_writer",
     "file_path",
+    "listed",
     "read_bytes",
     "read_text",
     "read_toml_text",
+    "resolve_input",
     "resolve_path",
 ]
 
@@ -119,6 +121,27 @@ def resolve_path(path: Path) -> Path:
         raise OSError(errno.ELOOP, "symlink loop", str(path)) from None
 
 
+def resolve_input(path: Path) -> Path:
+    """:func:`resolve_path` of a file to read: a symlink loop is a wrong file name, so a
+    :class:`exoctl.ConfigError` (as :func:`read_bytes` reports it), not an OSError.
+
+    Raises
+    ------
+    ConfigError
+        For a symlink loop or a NUL character in the name.
+    """
+    try:
+        return resolve_path(path)
+    except OSError as exc:
+        if exc.errno == errno.ELOOP:
+            raise _loop_error(path) from None
+        raise
+
+
+def _loop_error(path: Path) -> ValueError:
+    return config_error(f"{path}: a symlink loop, not a file")
+
+
 def read_bytes(path: Path, max_bytes: int) -> bytes:
     """Read a regular file of at most `max_bytes` bytes.
 
@@ -151,7 +174,7 @@ def read_bytes(path: Path, max_bytes: int) -> bytes:
     except OSError as exc:
         if exc.errno == errno.ELOOP:
             # The input names a symlink that leads back to itself: a wrong file name.
-            raise config_error(f"{path}: a symlink loop, not a file") from None
+            raise _loop_error(path) from None
         raise
     try:
         info = os.fstat(fd)
@@ -520,14 +543,14 @@ class OutputSet:
         if foreign:
             raise OSError(
                 errno.EEXIST,
-                "it holds files this program does not write (" + _listed(foreign) + "); "
+                "it holds files this program does not write (" + listed(foreign) + "); "
                 "not replacing it, even with --force; choose another --out",
                 str(target),
             )
         if not self.force:
             raise OSError(
                 errno.EEXIST,
-                "it already holds another run's files (" + _listed(names) + "); "
+                "it already holds another run's files (" + listed(names) + "); "
                 "use --force to replace them, or choose another --out",
                 str(target),
             )
@@ -586,7 +609,8 @@ class OutputSet:
         self._lock_fd = None
 
 
-def _listed(names: list[str], limit: int = 4) -> str:
+def listed(names: Sequence[str], limit: int = 4) -> str:
+    """The first `limit` names, comma-separated, and how many more there are."""
     shown = ", ".join(names[:limit])
     return shown + (f" and {len(names) - limit} more" if len(names) > limit else "")
 

@@ -718,8 +718,9 @@ class FourierSeries:
         out[:] = self.mean[:, None] if order == 0 else 0.0
         # The phases are (H, chunk) per block of times, not (H, n) at once: a run of
         # MAX_STEPS steps with 100 harmonics would need 7.5 GiB for them.
-        for start in range(0, tt.shape[0], _chunk(self.harmonics)):
-            part = tt[start : start + _chunk(self.harmonics)]
+        step = _chunk(self.harmonics)
+        for start in range(0, tt.shape[0], step):
+            part = tt[start : start + step]
             phase = np.outer(w, part)  # (H, chunk)
             out[:, start : start + part.shape[0]] += a @ np.cos(phase) + b @ np.sin(phase)
         return out

@@ -1234,18 +1234,6 @@ class Scenario:
             return from_table(cls, data, base_dir=base_dir)
         except _core.ConfigError as exc:
             raise prefixed(f"{source}:", exc) from None
-        except (RuntimeError, ValueError) as exc:
-            # Path.resolve() of a file name in the scenario (_codec.from_table) raises
-            # RuntimeError for a symlink loop (Python < 3.13) and ValueError for a NUL
-            # in the name: a wrong file name, not a crash.
-            text = str(exc).lower()
-            if "symlink loop" in text:
-                raise config_error(f"{source}: {exc}; name the file itself") from None
-            if "null byte" in text:
-                raise config_error(
-                    f"{source}: a file name cannot contain a NUL character"
-                ) from None
-            raise
 
     def to_toml(self) -> str:
         """Return the scenario as a TOML document; :meth:`from_toml` reads it back exactly.

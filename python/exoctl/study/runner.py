@@ -47,7 +47,7 @@ from typing import Any
 import numpy as np
 
 from exoctl import __version__, _progress
-from exoctl._io import OutputSet, atomic_save, atomic_write, file_path, read_text
+from exoctl._io import OutputSet, atomic_save, atomic_write, file_path, listed, read_text
 from exoctl._validate import config_error, shown
 from exoctl.study.engine import (
     METRICS,
@@ -67,6 +67,7 @@ __all__ = [
     "CHUNK_FORMAT",
     "MAX_CHUNK_BYTES",
     "OUTPUT_FILES",
+    "OWNER_FILE",
     "StudyResult",
     "run_study",
 ]
@@ -93,7 +94,7 @@ _REPORT_FILES = (
     "sobol_*.csv",
 )
 #: The owner file: the name of the study whose directory this is, written first.
-_OWNER = ".exoctl-study.json"
+OWNER_FILE = ".exoctl-study.json"
 OUTPUT_FILES = (
     "chunks",
     "traces",
@@ -101,7 +102,7 @@ OUTPUT_FILES = (
     "results.csv",
     "study.json",
     *_REPORT_FILES,
-    _OWNER,
+    OWNER_FILE,
     ".*.tmp",
 )
 #: The traces being written (a set, swapped in as ``traces``; left by a kill, rebuilt).
@@ -681,7 +682,7 @@ class _Claim:
             out.mkdir(exist_ok=True)
             _check_owner(out, self.name)
             atomic_write(
-                out / _OWNER,
+                out / OWNER_FILE,
                 json.dumps({"study": self.name, "exoctl_version": __version__}) + "\n",
             )
         except BaseException:
@@ -701,12 +702,9 @@ def _check_owner(out: Path, name: str) -> None:
         if not _is_output(n) or (out / n).is_dir() != (n in _DIRECTORIES) or (out / n).is_symlink()
     ]
     if foreign:
-        listed = ", ".join(foreign[:4]) + (
-            f" and {len(foreign) - 4} more" if len(foreign) > 4 else ""
-        )
         raise OSError(
             errno.EEXIST,
-            f"it holds files a study does not write ({listed}); not writing a study into "
+            f"it holds files a study does not write ({listed(foreign)}); not writing a study into "
             "it: choose another --out (a new or empty directory)",
             str(out),
         )
@@ -724,7 +722,7 @@ def _owner(out: Path) -> str | None:
     """The study name `out` belongs to (owner file, else study.json), None if neither."""
     from exoctl._core import ConfigError
 
-    for file, key in ((_OWNER, "study"), ("study.json", "name")):
+    for file, key in ((OWNER_FILE, "study"), ("study.json", "name")):
         path = out / file
         if not path.exists():
             continue

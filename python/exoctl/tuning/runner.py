@@ -34,7 +34,7 @@ import numpy as np
 from exoctl import __version__, _progress
 from exoctl._io import OutputSet, atomic_write, read_text, resolve_path
 from exoctl._validate import config_error, shown
-from exoctl.study.runner import run_study
+from exoctl.study.runner import OWNER_FILE, run_study
 from exoctl.tuning.spec import ConditionSet, Objective, TuneSpec
 
 __all__ = ["OUTPUT_FILES", "Score", "TuneResult", "score_rows", "tune"]
@@ -361,7 +361,7 @@ def tune(
 
 #: Files marking a directory as an exoctl command's output (a tune's, ``exoctl run``'s,
 #: a study's): a store is not planted in one, whose owner would then refuse its own files.
-_OUTPUT_MARKERS = ("tune.json", "manifest.json", ".exoctl-study.json", "study.json")
+_OUTPUT_MARKERS = ("tune.json", "manifest.json", OWNER_FILE, "study.json")
 #: Largest earlier tune.json read (one is a few KB).
 _MAX_SUMMARY_BYTES = 2**20
 
